@@ -1,0 +1,234 @@
+//! stockflow: parse, build and run Powersim-style system-dynamics listings.
+//!
+//! The pipeline is `syntax::parse` (text to AST) → `model::build` (symbols, kinds, orders,
+//! diagnostics) → `eval::lower` (expressions on slots) → `sim::Simulation` (the step loop)
+//! → an `output::Sink`. The CLI, the tests and the REPL all go through `Session`.
+
+pub mod builtins;
+pub mod diagnostic;
+pub mod eval;
+pub mod model;
+pub mod output;
+pub mod report;
+pub mod sim;
+pub mod syntax;
+
+use diagnostic::{Diagnostic, Span};
+use eval::lower::Fixed;
+use eval::{Lowered, Slot};
+use model::{Model, VarId, VarKind, build::Built};
+use output::Sink;
+use report::Source;
+use sim::{Quantity, RunError, RunSettings, SettingsOverride, Simulation};
+
+/// Why a command failed, and so how it exits.
+#[derive(Debug)]
+pub enum Failure {
+    /// The listing has errors (exit 1).
+    Model(Vec<Diagnostic>),
+    /// The run stopped on a bad value (exit 1).
+    Run(Box<Diagnostic>),
+    /// The settings describe no run, or output could not be written (exit 1).
+    Other(String),
+    /// The command line asked for something the model does not have (exit 2).
+    Usage(String),
+}
+
+impl Failure {
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            Failure::Usage(_) => 2,
+            _ => 1,
+        }
+    }
+
+    /// The failure as text for a terminal, with source lines where there are spans.
+    pub fn render(&self, source: &Source) -> String {
+        match self {
+            Failure::Model(ds) => source.render_all(ds),
+            Failure::Run(d) => source.render(d),
+            Failure::Other(m) | Failure::Usage(m) => format!("error: {m}\n"),
+        }
+    }
+}
+
+/// What a run should do beyond the listing's own settings.
+#[derive(Debug, Clone, Default)]
+pub struct RunRequest {
+    pub settings: SettingsOverride,
+    /// `NAME = VALUE`: a const's value or a level's initial value.
+    pub set: Vec<(String, f64)>,
+    /// Columns to save; `None` saves every level and auxiliary in listing order.
+    pub vars: Option<Vec<String>>,
+}
+
+/// A failure together with the listing it is reported against.
+#[derive(Debug)]
+pub struct Failed {
+    pub source: Source,
+    pub failure: Failure,
+}
+
+impl Failed {
+    pub fn new(source: Source, failure: Failure) -> Box<Failed> {
+        Box::new(Failed { source, failure })
+    }
+
+    pub fn render(&self) -> String {
+        self.failure.render(&self.source)
+    }
+}
+
+/// A listing read and built: the starting point of `check`, `run` and the REPL.
+#[derive(Debug, Clone)]
+pub struct Session {
+    pub source: Source,
+    pub model: Model,
+    pub warnings: Vec<Diagnostic>,
+}
+
+impl Session {
+    /// Parses and builds a listing; every error found comes back at once.
+    pub fn compile(source: Source) -> Result<Session, Box<Failed>> {
+        match compile_text(&source.text) {
+            Ok(Built { model, warnings }) => Ok(Session {
+                source,
+                model,
+                warnings,
+            }),
+            Err(ds) => Err(Failed::new(source, Failure::Model(ds))),
+        }
+    }
+
+    /// Reads a listing from a file.
+    pub fn open(path: &str) -> Result<Session, Box<Failed>> {
+        match std::fs::read_to_string(path) {
+            Ok(text) => Session::compile(Source::new(path, text)),
+            Err(e) => Err(Failed::new(
+                Source::new(path, ""),
+                Failure::Other(format!("cannot read {path}: {e}")),
+            )),
+        }
+    }
+
+    /// The settings a request would run with.
+    pub fn settings(&self, request: &RunRequest) -> Result<RunSettings, Failure> {
+        RunSettings::resolve(&self.model.settings, &request.settings).map_err(Failure::Other)
+    }
+
+    /// Runs the model as requested, sending rows to `sink`.
+    pub fn run<S: Sink + ?Sized>(&self, request: &RunRequest, sink: &mut S) -> Result<(), Failure> {
+        let settings = self.settings(request)?;
+        let overrides = self.overrides(&request.set)?;
+        let (slots, columns) = self.outputs(request.vars.as_deref())?;
+        let fixed = Fixed {
+            start: settings.start,
+            stop: settings.stop,
+            dt: settings.dt,
+        };
+        let lowered =
+            eval::lower(&self.model, fixed, &overrides).map_err(|d| Failure::Model(vec![d]))?;
+        let slots = slots
+            .into_iter()
+            .map(|v| lowered.layout.var_slot[v])
+            .collect();
+        let mut sim =
+            Simulation::new(&lowered, &settings, slots, columns).map_err(Failure::Other)?;
+        sim.run(sink).map_err(|e| self.run_failure(e))
+    }
+
+    /// Runs into an in-memory table.
+    pub fn table(&self, request: &RunRequest) -> Result<output::Table, Failure> {
+        let mut table = output::Table::default();
+        self.run(request, &mut table)?;
+        Ok(table)
+    }
+
+    fn var(&self, name: &str) -> Result<VarId, Failure> {
+        self.model.lookup(name).ok_or_else(|| {
+            let hint = self
+                .model
+                .suggest(name)
+                .map(|s| format!(" (did you mean `{s}`?)"))
+                .unwrap_or_default();
+            Failure::Usage(format!("the model has no variable `{name}`{hint}"))
+        })
+    }
+
+    fn overrides(&self, set: &[(String, f64)]) -> Result<Vec<(VarId, f64)>, Failure> {
+        set.iter()
+            .map(|(name, value)| {
+                let v = self.var(name)?;
+                let var = &self.model.vars[v];
+                if var.kind == VarKind::Aux {
+                    return Err(Failure::Usage(format!(
+                        "`{}` is an auxiliary, computed by its equation: only constants and levels' initial values can be set",
+                        var.name
+                    )));
+                }
+                Ok((v, *value))
+            })
+            .collect()
+    }
+
+    fn outputs(&self, vars: Option<&[String]>) -> Result<(Vec<VarId>, Vec<String>), Failure> {
+        let ids: Vec<VarId> = match vars {
+            Some(names) => names
+                .iter()
+                .map(|n| self.var(n))
+                .collect::<Result<_, _>>()?,
+            None => (0..self.model.vars.len())
+                .filter(|&v| self.model.vars[v].kind != VarKind::Const)
+                .collect(),
+        };
+        let names = ids
+            .iter()
+            .map(|&v| self.model.vars[v].name.clone())
+            .collect();
+        Ok((ids, names))
+    }
+
+    fn run_failure(&self, e: RunError) -> Failure {
+        match e {
+            RunError::Output(e) => Failure::Other(format!("cannot write output: {e}")),
+            RunError::NotFinite {
+                var,
+                what,
+                time,
+                value,
+            } => Failure::Run(Box::new(self.not_finite(var, what, time, value))),
+        }
+    }
+
+    fn not_finite(&self, v: VarId, what: Quantity, time: f64, value: f64) -> Diagnostic {
+        let var = &self.model.vars[v];
+        let flow_span: Span = var.flow.as_ref().map_or(var.span, |(_, s)| *s);
+        let (subject, span) = match what {
+            Quantity::Value => (format!("`{}`", var.name), var.span),
+            Quantity::Rate => (format!("the flow of `{}`", var.name), flow_span),
+            Quantity::Level => (format!("level `{}`", var.name), flow_span),
+        };
+        let value = match value {
+            v if v.is_nan() => "NaN",
+            v if v > 0.0 => "infinity",
+            _ => "-infinity",
+        };
+        Diagnostic::error(
+            span,
+            format!("run stopped: {subject} became {value} at TIME = {time}"),
+            "computed by this equation",
+        )
+        .with_note("check for division by zero, LN or SQRT of negative numbers, or a run-away loop")
+    }
+}
+
+/// Parses and builds a listing's text.
+pub fn compile_text(text: &str) -> Result<Built, Vec<Diagnostic>> {
+    let listing = syntax::parse::parse_listing(text).map_err(|d| vec![d])?;
+    model::build(&listing)
+}
+
+/// The slot a variable lives in, for callers that hold a `Lowered` program.
+pub fn slot_of(lowered: &Lowered, var: VarId) -> Slot {
+    lowered.layout.var_slot[var]
+}

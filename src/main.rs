@@ -1,0 +1,162 @@
+//! The `stockflow` command line: parses arguments and dispatches to the library.
+
+use clap::{Parser, Subcommand};
+use std::io::{self, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use stockflow::model::Method;
+use stockflow::output::{AtomicFile, CsvSink};
+use stockflow::sim::SettingsOverride;
+use stockflow::{Failed, Failure, RunRequest, Session};
+
+#[derive(Parser)]
+#[command(
+    name = "stockflow",
+    version,
+    about = "Run Powersim-style system-dynamics listings"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate a listing and write CSV (stdout unless -o).
+    Run(RunArgs),
+    /// Parse and build a listing: a summary, or every diagnostic.
+    Check {
+        /// The listing (*.lst)
+        file: String,
+    },
+}
+
+#[derive(clap::Args)]
+struct RunArgs {
+    /// The listing (*.lst)
+    file: String,
+    /// Write CSV to this file (replaced atomically, only when the run succeeds)
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+    /// Comma-separated variables to save (default: every level and auxiliary)
+    #[arg(long, value_delimiter = ',')]
+    vars: Option<Vec<String>>,
+    #[arg(long)]
+    start: Option<f64>,
+    #[arg(long)]
+    stop: Option<f64>,
+    #[arg(long)]
+    dt: Option<f64>,
+    /// euler, rk2 (Heun) or rk4
+    #[arg(long, value_parser = parse_method)]
+    method: Option<Method>,
+    /// Time between saved rows (a multiple of dt)
+    #[arg(long)]
+    save_every: Option<f64>,
+    /// Override a const or a level's initial value: NAME=VALUE (repeatable)
+    #[arg(long, value_parser = parse_assignment)]
+    set: Vec<(String, f64)>,
+}
+
+fn parse_method(s: &str) -> Result<Method, String> {
+    Method::parse(s).ok_or_else(|| format!("expected one of {}", Method::NAMES.join(", ")))
+}
+
+fn parse_assignment(s: &str) -> Result<(String, f64), String> {
+    let (name, value) = s
+        .split_once('=')
+        .ok_or_else(|| "expected NAME=VALUE".to_string())?;
+    let value: f64 = value
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{}` is not a number", value.trim()))?;
+    Ok((name.trim().to_string(), value))
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let outcome = match cli.command {
+        Command::Check { file } => check(&file),
+        Command::Run(args) => run(args),
+    };
+    match outcome {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(failed) => {
+            eprint!("{}", failed.render());
+            ExitCode::from(failed.failure.exit_code() as u8)
+        }
+    }
+}
+
+type Outcome = Result<(), Box<Failed>>;
+
+fn print_warnings(session: &Session) {
+    if !session.warnings.is_empty() {
+        eprint!("{}", session.source.render_all(&session.warnings));
+    }
+}
+
+fn check(file: &str) -> Outcome {
+    let session = Session::open(file)?;
+    print_warnings(&session);
+    let model = &session.model;
+    let count = |kind| model.of_kind(kind).count();
+    use stockflow::model::VarKind::*;
+    println!(
+        "{file}: ok: {} levels, {} auxiliaries, {} constants, {} hidden states",
+        count(Level),
+        count(Aux),
+        count(Const),
+        model.hidden.len()
+    );
+    match session.settings(&RunRequest::default()) {
+        Ok(s) => println!(
+            "settings: start {}, stop {}, dt {}, method {}, save every {}",
+            s.start,
+            s.stop,
+            s.dt,
+            s.method.name(),
+            s.save_every
+        ),
+        Err(Failure::Other(m)) => println!("settings: incomplete: {m}"),
+        Err(other) => return Err(Failed::new(session.source, other)),
+    }
+    Ok(())
+}
+
+fn run(args: RunArgs) -> Outcome {
+    let session = Session::open(&args.file)?;
+    let request = RunRequest {
+        settings: SettingsOverride {
+            start: args.start,
+            stop: args.stop,
+            dt: args.dt,
+            method: args.method,
+            save_every: args.save_every,
+        },
+        set: args.set,
+        vars: args.vars,
+    };
+    let fail = |f: Failure| Failed::new(session.source.clone(), f);
+    let io_fail = |e: io::Error| fail(Failure::Other(format!("cannot write output: {e}")));
+    match &args.output {
+        Some(path) => {
+            let file = AtomicFile::create(path).map_err(io_fail)?;
+            let mut sink = CsvSink::new(file.writer().map_err(io_fail)?);
+            session.run(&request, &mut sink).map_err(fail)?;
+            sink.into_inner()
+                .and_then(|mut w| w.flush())
+                .map_err(io_fail)?;
+            file.commit().map_err(io_fail)
+        }
+        None => {
+            let stdout = io::stdout().lock();
+            let mut sink = CsvSink::new(stdout);
+            match session.run(&request, &mut sink) {
+                // A closed pipe (`| head`) is the reader's choice, not an error.
+                Err(Failure::Other(m)) if m.contains("Broken pipe") => Ok(()),
+                other => other.map_err(fail),
+            }
+        }
+    }
+}

@@ -1,0 +1,532 @@
+//! Builds a `Model` from a listing: declares names, resolves expressions, checks and orders.
+
+use super::order::topological;
+use super::*;
+use crate::builtins::{Builtin, Timing};
+use crate::diagnostic::{Diagnostic, closest};
+use crate::syntax::ast::{self, Equation, EquationKind, ExprKind, Listing, Statement};
+
+/// A model with the warnings found while building it.
+#[derive(Debug, Clone)]
+pub struct Built {
+    pub model: Model,
+    pub warnings: Vec<Diagnostic>,
+}
+
+/// Builds and checks a model; on failure returns every error it could find.
+pub fn build(listing: &Listing) -> Result<Built, Vec<Diagnostic>> {
+    let mut errors = Vec::new();
+    let mut settings = FileSettings::default();
+    let mut decls: Vec<Decl> = Vec::new();
+    let mut index: HashMap<String, VarId> = HashMap::new();
+    for statement in &listing.statements {
+        match statement {
+            Statement::Settings(list) => list
+                .iter()
+                .filter_map(|s| settings.apply(s).err())
+                .for_each(|e| errors.push(e)),
+            Statement::Equation(eq) => {
+                if let Err(e) = declare(eq, &mut decls, &mut index) {
+                    errors.push(e);
+                }
+            }
+        }
+    }
+    let kinds: Vec<Option<VarKind>> = decls.iter().map(|d| d.kind(&mut errors)).collect();
+    let mut resolver = Resolver {
+        index: &index,
+        decls: &decls,
+        kinds: &kinds,
+        hidden: Vec::new(),
+        errors,
+    };
+    let vars: Vec<Variable> = (0..decls.len())
+        .filter_map(|v| resolver.variable(v))
+        .collect();
+    let Resolver {
+        hidden, mut errors, ..
+    } = resolver;
+    if !errors.is_empty() {
+        return Err(errors);
+    }
+    let mut model = Model {
+        vars,
+        hidden,
+        const_order: Vec::new(),
+        aux_order: Vec::new(),
+        init_order: Vec::new(),
+        settings,
+        index,
+    };
+    check_consts(&model, &mut errors);
+    if let Err(e) = order(&mut model) {
+        errors.extend(e);
+    }
+    if !errors.is_empty() {
+        return Err(errors);
+    }
+    let warnings = unused_consts(&model);
+    Ok(Built { model, warnings })
+}
+
+/// The equations seen for one name.
+struct Decl<'a> {
+    name: &'a ast::Ident,
+    init: Option<&'a Equation>,
+    flow: Option<&'a Equation>,
+    value: Option<&'a Equation>,
+}
+
+impl Decl<'_> {
+    fn kind(&self, errors: &mut Vec<Diagnostic>) -> Option<VarKind> {
+        match (self.init, self.flow, self.value) {
+            (_, _, Some(eq)) if eq.kind == EquationKind::Const => Some(VarKind::Const),
+            (_, _, Some(_)) => Some(VarKind::Aux),
+            (Some(_), Some(_), None) => Some(VarKind::Level),
+            (Some(init), None, None) => {
+                errors.push(
+                    Diagnostic::error(
+                        init.name.span,
+                        format!("level `{}` has an `init` but no `flow`", init.name.text),
+                        "expected a matching `flow` equation",
+                    )
+                    .with_note(format!("add `flow {} = +dt*...`", init.name.text)),
+                );
+                None
+            }
+            (None, Some(flow), None) => {
+                errors.push(
+                    Diagnostic::error(
+                        flow.name.span,
+                        format!("level `{}` has a `flow` but no `init`", flow.name.text),
+                        "expected a matching `init` equation",
+                    )
+                    .with_note(format!("add `init {} = <initial value>`", flow.name.text)),
+                );
+                None
+            }
+            (None, None, None) => unreachable!("a declaration has at least one equation"),
+        }
+    }
+}
+
+fn declare<'a>(
+    eq: &'a Equation,
+    decls: &mut Vec<Decl<'a>>,
+    index: &mut HashMap<String, VarId>,
+) -> Result<(), Diagnostic> {
+    let key = eq.name.key();
+    if Reserved::lookup(&key).is_some() || key == "PI" {
+        return Err(Diagnostic::error(
+            eq.name.span,
+            format!("`{}` is a reserved name", eq.name.text),
+            "choose another name",
+        )
+        .with_note("reserved: TIME, DT, TIMESTEP, STARTTIME, STOPTIME, PI; run settings go in a `settings` line"));
+    }
+    let id = *index.entry(key).or_insert_with(|| {
+        decls.push(Decl {
+            name: &eq.name,
+            init: None,
+            flow: None,
+            value: None,
+        });
+        decls.len() - 1
+    });
+    let decl = &mut decls[id];
+    let conflicting = match eq.kind {
+        EquationKind::Init => decl.init.or(decl.value),
+        EquationKind::Flow => decl.flow.or(decl.value),
+        EquationKind::Aux | EquationKind::Const => decl.value.or(decl.init).or(decl.flow),
+    };
+    if let Some(first) = conflicting {
+        return Err(Diagnostic::error(
+            eq.name.span,
+            format!("duplicate definition of `{}`", eq.name.text),
+            "defined again here",
+        )
+        .with_related(
+            first.span,
+            format!("first defined by `{}`", first.kind.keyword()),
+        ));
+    }
+    match eq.kind {
+        EquationKind::Init => decl.init = Some(eq),
+        EquationKind::Flow => decl.flow = Some(eq),
+        EquationKind::Aux | EquationKind::Const => decl.value = Some(eq),
+    }
+    Ok(())
+}
+
+struct Resolver<'a> {
+    index: &'a HashMap<String, VarId>,
+    decls: &'a [Decl<'a>],
+    kinds: &'a [Option<VarKind>],
+    hidden: Vec<Hidden>,
+    errors: Vec<Diagnostic>,
+}
+
+impl Resolver<'_> {
+    fn variable(&mut self, v: VarId) -> Option<Variable> {
+        let decl = &self.decls[v];
+        let kind = self.kinds[v]?;
+        let defining = decl
+            .value
+            .or(decl.init)
+            .expect("a kind implies a defining equation");
+        let expr = self.expr(&defining.expr, v);
+        let flow = match (kind, decl.flow) {
+            (VarKind::Level, Some(flow)) => Some((self.flow_terms(flow, v), flow.span)),
+            _ => None,
+        };
+        Some(Variable {
+            name: decl.name.text.clone(),
+            kind,
+            expr,
+            span: defining.span,
+            flow,
+        })
+    }
+
+    fn flow_terms(&mut self, flow: &Equation, owner: VarId) -> Vec<FlowTerm> {
+        let mut raw = Vec::new();
+        split_terms(&flow.expr, false, &mut raw);
+        raw.into_iter()
+            .filter_map(|(negative, term)| match strip_dt(term) {
+                Some(rate) => Some(FlowTerm {
+                    negative,
+                    rate: self.expr(&rate, owner),
+                    span: term.span,
+                }),
+                None => {
+                    self.errors.push(
+                        Diagnostic::error(
+                            term.span,
+                            format!(
+                                "a term of the flow of `{}` is not multiplied by dt",
+                                flow.name.text
+                            ),
+                            "expected `dt*expression` here",
+                        )
+                        .with_note(
+                            "a flow is a sum of dt-terms, e.g. `flow X = +dt*INFLOW -dt*OUTFLOW`",
+                        ),
+                    );
+                    None
+                }
+            })
+            .collect()
+    }
+
+    fn expr(&mut self, e: &ast::Expr, owner: VarId) -> Expr {
+        match &e.kind {
+            ExprKind::Number(n) => Expr::Number(*n),
+            ExprKind::Name(name) => self.name(name, e.span),
+            ExprKind::Unary(op, a) => Expr::Unary(*op, Box::new(self.expr(a, owner))),
+            ExprKind::Binary(op, a, b) => Expr::Binary(
+                *op,
+                Box::new(self.expr(a, owner)),
+                Box::new(self.expr(b, owner)),
+            ),
+            ExprKind::Call(f, args) => self.call(f, args, e.span, owner),
+        }
+    }
+
+    fn name(&mut self, name: &str, span: Span) -> Expr {
+        let key = name.to_ascii_uppercase();
+        if let Some(r) = Reserved::lookup(&key) {
+            return Expr::Reserved(r);
+        }
+        if key == "PI" {
+            return Expr::Number(std::f64::consts::PI);
+        }
+        if let Some(&v) = self.index.get(&key) {
+            return Expr::Var(v);
+        }
+        let diagnostic = if let Some(f) = Builtin::lookup(&key) {
+            Diagnostic::error(
+                span,
+                format!("`{name}` is a function, not a variable"),
+                format!("call it with arguments: {}(…)", f.name()),
+            )
+        } else {
+            let known = self
+                .decls
+                .iter()
+                .map(|d| d.name.text.as_str())
+                .chain(Reserved::NAMES);
+            let label = match closest(name, known) {
+                Some(s) => format!("did you mean `{s}`?"),
+                None => "not defined by any equation".to_string(),
+            };
+            Diagnostic::error(span, format!("undefined name `{name}`"), label)
+        };
+        self.errors.push(diagnostic);
+        Expr::Number(f64::NAN)
+    }
+
+    fn call(&mut self, f: &ast::Ident, args: &[ast::Expr], span: Span, owner: VarId) -> Expr {
+        let Some(function) = Builtin::lookup(&f.text) else {
+            self.errors.push(self.unknown_function(f));
+            return Expr::Number(f64::NAN);
+        };
+        let arity = function.arity();
+        if !arity.accepts(args.len()) {
+            self.errors.push(Diagnostic::error(
+                span,
+                format!(
+                    "{} takes {}, found {}",
+                    function.name(),
+                    arity.describe(),
+                    args.len()
+                ),
+                format!("expected {}", arity.describe()),
+            ));
+            return Expr::Number(f64::NAN);
+        }
+        if function == Builtin::Pi {
+            return Expr::Number(std::f64::consts::PI);
+        }
+        let resolved: Vec<Expr> = args.iter().map(|a| self.expr(a, owner)).collect();
+        if function.timing() != Timing::OncePerStep {
+            return Expr::Call(function, resolved);
+        }
+        let order = if function == Builtin::Derivn {
+            self.derivn_order(&args[1])
+        } else {
+            0
+        };
+        self.hidden.push(Hidden {
+            function,
+            args: resolved,
+            order,
+            span,
+            owner,
+        });
+        Expr::Hidden(self.hidden.len() - 1)
+    }
+
+    fn unknown_function(&self, f: &ast::Ident) -> Diagnostic {
+        if let Some(&v) = self.index.get(&f.key()) {
+            let what = self.kinds[v].map_or("variable", VarKind::describe);
+            return Diagnostic::error(
+                f.span,
+                format!("`{}` is a {what}, not a function", f.text),
+                "only builtin functions can be called",
+            );
+        }
+        let label = match closest(&f.text, Builtin::ALL.iter().map(|b| b.name())) {
+            Some(s) => format!("did you mean `{s}`?"),
+            None => "not a builtin function".to_string(),
+        };
+        Diagnostic::error(f.span, format!("unknown function `{}`", f.text), label)
+            .with_note("the builtins are listed in docs/functions.md")
+    }
+
+    fn derivn_order(&mut self, arg: &ast::Expr) -> u32 {
+        match arg.kind {
+            ExprKind::Number(n) if (1.0..=16.0).contains(&n) && n.fract() == 0.0 => n as u32,
+            _ => {
+                self.errors.push(Diagnostic::error(
+                    arg.span,
+                    "the order of DERIVN must be a whole number from 1 to 16",
+                    "expected a literal such as 1 or 2",
+                ));
+                1
+            }
+        }
+    }
+}
+
+/// Splits a flow expression into its signed top-level terms.
+fn split_terms<'e>(e: &'e ast::Expr, negative: bool, out: &mut Vec<(bool, &'e ast::Expr)>) {
+    use ast::{BinaryOp, UnaryOp};
+    match &e.kind {
+        ExprKind::Binary(BinaryOp::Add, a, b) => {
+            split_terms(a, negative, out);
+            split_terms(b, negative, out);
+        }
+        ExprKind::Binary(BinaryOp::Sub, a, b) => {
+            split_terms(a, negative, out);
+            split_terms(b, !negative, out);
+        }
+        ExprKind::Unary(UnaryOp::Neg, a) => split_terms(a, !negative, out),
+        ExprKind::Unary(UnaryOp::Plus, a) => split_terms(a, negative, out),
+        _ => out.push((negative, e)),
+    }
+}
+
+/// Removes one `dt` factor from a product (`dt*E`, `E*dt`, `dt*E/F`, `-dt*E`).
+fn strip_dt(e: &ast::Expr) -> Option<ast::Expr> {
+    use ast::{BinaryOp, UnaryOp};
+    let rebuild = |kind| Some(ast::Expr { kind, span: e.span });
+    match &e.kind {
+        ExprKind::Name(n) if Reserved::lookup(&n.to_ascii_uppercase()) == Some(Reserved::Dt) => {
+            rebuild(ExprKind::Number(1.0))
+        }
+        ExprKind::Binary(BinaryOp::Mul, a, b) => match (strip_dt(a), strip_dt(b)) {
+            (Some(a), _) if a.kind == ExprKind::Number(1.0) => Some((**b).clone()),
+            (Some(a), _) => rebuild(ExprKind::Binary(BinaryOp::Mul, Box::new(a), b.clone())),
+            (None, Some(b)) if b.kind == ExprKind::Number(1.0) => Some((**a).clone()),
+            (None, Some(b)) => rebuild(ExprKind::Binary(BinaryOp::Mul, a.clone(), Box::new(b))),
+            (None, None) => None,
+        },
+        ExprKind::Binary(BinaryOp::Div, a, b) => strip_dt(a)
+            .and_then(|a| rebuild(ExprKind::Binary(BinaryOp::Div, Box::new(a), b.clone()))),
+        ExprKind::Unary(op @ (UnaryOp::Neg | UnaryOp::Plus), a) => {
+            strip_dt(a).and_then(|a| rebuild(ExprKind::Unary(*op, Box::new(a))))
+        }
+        _ => None,
+    }
+}
+
+/// A const may read numbers, other consts and the run's fixed settings, nothing that changes.
+fn check_consts(model: &Model, errors: &mut Vec<Diagnostic>) {
+    for v in model.of_kind(VarKind::Const) {
+        let var = &model.vars[v];
+        if let Some(culprit) = varying_part(model, &var.expr) {
+            errors.push(
+                Diagnostic::error(
+                    var.span,
+                    format!("const `{}` is not constant: it uses {culprit}", var.name),
+                    "a const may use only numbers, other consts, DT, STARTTIME and STOPTIME",
+                )
+                .with_note("make it an `aux` if it changes during the run"),
+            );
+        }
+    }
+}
+
+fn varying_part(model: &Model, e: &Expr) -> Option<String> {
+    match e {
+        Expr::Number(_) => None,
+        Expr::Reserved(Reserved::Time) => Some("TIME".to_string()),
+        Expr::Reserved(_) => None,
+        Expr::Var(v) => {
+            let var = &model.vars[*v];
+            (var.kind != VarKind::Const)
+                .then(|| format!("`{}` (a {})", var.name, var.kind.describe()))
+        }
+        Expr::Hidden(h) => Some(model.hidden[*h].function.name().to_string()),
+        Expr::Call(f, _) if f.timing() != Timing::Pure => Some(f.name().to_string()),
+        Expr::Call(_, args) => args.iter().find_map(|a| varying_part(model, a)),
+        Expr::Unary(_, a) => varying_part(model, a),
+        Expr::Binary(_, a, b) => varying_part(model, a).or_else(|| varying_part(model, b)),
+    }
+}
+
+/// What `r`'s value is computed from (a level's: its initial value).
+fn refs_of(model: &Model, r: Ref) -> Vec<Ref> {
+    let mut out = Vec::new();
+    let mut push = |x: Ref| out.push(x);
+    match r {
+        Ref::Var(v) => model.vars[v].expr.visit_refs(&mut push),
+        Ref::Hidden(h) => model.hidden[h]
+            .args
+            .iter()
+            .for_each(|a| a.visit_refs(&mut push)),
+    }
+    out.sort();
+    out.dedup();
+    out
+}
+
+fn is_kind(model: &Model, r: Ref, kinds: &[VarKind]) -> bool {
+    match r {
+        Ref::Var(v) => kinds.contains(&model.vars[v].kind),
+        Ref::Hidden(_) => kinds.contains(&VarKind::Aux),
+    }
+}
+
+/// Computes the three evaluation orders, reporting one cycle per order.
+fn order(model: &mut Model) -> Result<(), Vec<Diagnostic>> {
+    let m: &Model = model;
+    let vars_of = |kind| m.of_kind(kind).map(Ref::Var).collect::<Vec<_>>();
+    let graph = |kinds: &'static [VarKind]| {
+        move |r: Ref| {
+            refs_of(m, r)
+                .into_iter()
+                .filter(|&d| is_kind(m, d, kinds))
+                .collect()
+        }
+    };
+    let auxes = vars_of(VarKind::Aux)
+        .into_iter()
+        .chain((0..m.hidden.len()).map(Ref::Hidden));
+    let consts = topological(vars_of(VarKind::Const), graph(&[VarKind::Const]));
+    let aux = topological(auxes, graph(&[VarKind::Aux]));
+    let init = topological(
+        vars_of(VarKind::Level),
+        graph(&[VarKind::Aux, VarKind::Level]),
+    );
+    let mut errors = Vec::new();
+    let mut take = |result: Result<Vec<Ref>, Vec<Ref>>, what: &str| match result {
+        Ok(order) => order,
+        Err(cycle) => {
+            errors.push(cycle_error(m, &cycle, what));
+            Vec::new()
+        }
+    };
+    let const_order = take(consts, "")
+        .into_iter()
+        .map(|r| match r {
+            Ref::Var(v) => v,
+            Ref::Hidden(_) => unreachable!("consts hold no hidden states"),
+        })
+        .collect();
+    let aux_order = take(aux, "");
+    let init_order = take(init, " among initial values");
+    if !errors.is_empty() {
+        return Err(errors);
+    }
+    model.const_order = const_order;
+    model.aux_order = aux_order;
+    model.init_order = init_order;
+    Ok(())
+}
+
+fn cycle_error(model: &Model, cycle: &[Ref], what: &str) -> Diagnostic {
+    let path: Vec<String> = cycle.iter().map(|&r| model.describe(r)).collect();
+    let mut d = Diagnostic::error(
+        model.span_of(cycle[0]),
+        format!("circular definition{what}: {}", path.join(" -> ")),
+        "this equation depends on itself",
+    );
+    for &r in &cycle[1..cycle.len() - 1] {
+        d = d.with_related(
+            model.span_of(r),
+            format!("`{}` is defined", model.describe(r)),
+        );
+    }
+    d.with_note("break the loop with a level (init/flow)")
+}
+
+fn unused_consts(model: &Model) -> Vec<Diagnostic> {
+    let mut used = vec![false; model.vars.len()];
+    let mut mark = |r: Ref| {
+        if let Ref::Var(v) = r {
+            used[v] = true;
+        }
+    };
+    for var in &model.vars {
+        var.expr.visit_refs(&mut mark);
+        if let Some(rate) = var.rate() {
+            rate.visit_refs(&mut mark);
+        }
+    }
+    for hidden in &model.hidden {
+        hidden.args.iter().for_each(|a| a.visit_refs(&mut mark));
+    }
+    model
+        .of_kind(VarKind::Const)
+        .filter(|&v| !used[v])
+        .map(|v| {
+            let var = &model.vars[v];
+            Diagnostic::warning(
+                var.span,
+                format!("constant `{}` is never used", var.name),
+                "no equation reads it",
+            )
+        })
+        .collect()
+}

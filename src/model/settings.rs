@@ -1,0 +1,94 @@
+//! Run settings written in a listing (`settings stop = 200, dt = 0.01, ...`).
+
+use crate::diagnostic::{Diagnostic, closest};
+use crate::syntax::ast::{Setting, SettingValue};
+
+/// Integration method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Method {
+    #[default]
+    Euler,
+    /// Heun's method (explicit trapezoidal), order 2.
+    Rk2,
+    /// The classic fourth-order Runge-Kutta method.
+    Rk4,
+}
+
+impl Method {
+    pub const NAMES: [&'static str; 3] = ["euler", "rk2", "rk4"];
+
+    pub fn parse(word: &str) -> Option<Method> {
+        match word.to_ascii_lowercase().as_str() {
+            "euler" => Some(Method::Euler),
+            "rk2" | "heun" => Some(Method::Rk2),
+            "rk4" => Some(Method::Rk4),
+            _ => None,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Euler => "euler",
+            Method::Rk2 => "rk2",
+            Method::Rk4 => "rk4",
+        }
+    }
+}
+
+/// What the listing says; each may still be overridden on the command line.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FileSettings {
+    pub start: Option<f64>,
+    pub stop: Option<f64>,
+    pub dt: Option<f64>,
+    pub method: Option<Method>,
+    pub save_every: Option<f64>,
+}
+
+const KEYS: [&str; 5] = ["start", "stop", "dt", "method", "save_every"];
+
+impl FileSettings {
+    /// Applies one `key = value`; later lines win over earlier ones.
+    pub fn apply(&mut self, setting: &Setting) -> Result<(), Diagnostic> {
+        let key = setting.key.text.to_ascii_lowercase();
+        let value_span = setting.span;
+        let number = || match setting.value {
+            SettingValue::Number(n) => Ok(n),
+            SettingValue::Word(ref w) => Err(Diagnostic::error(
+                value_span,
+                format!("setting `{key}` needs a number, found `{w}`"),
+                "expected a number",
+            )),
+        };
+        match key.as_str() {
+            "start" => self.start = Some(number()?),
+            "stop" => self.stop = Some(number()?),
+            "dt" => self.dt = Some(number()?),
+            "save_every" => self.save_every = Some(number()?),
+            "method" => {
+                let word = match &setting.value {
+                    SettingValue::Word(w) => w.as_str(),
+                    SettingValue::Number(_) => "",
+                };
+                self.method = Some(Method::parse(word).ok_or_else(|| {
+                    Diagnostic::error(
+                        value_span,
+                        format!("unknown integration method `{word}`"),
+                        format!("expected one of {}", Method::NAMES.join(", ")),
+                    )
+                })?);
+            }
+            _ => {
+                let hint = closest(&key, KEYS)
+                    .map(|k| format!("did you mean `{k}`?"))
+                    .unwrap_or_else(|| format!("expected one of {}", KEYS.join(", ")));
+                return Err(Diagnostic::error(
+                    setting.key.span,
+                    format!("unknown setting `{}`", setting.key.text),
+                    hint,
+                ));
+            }
+        }
+        Ok(())
+    }
+}

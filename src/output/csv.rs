@@ -1,0 +1,111 @@
+//! CSV output: shortest round-trip numbers, no allocation per row, files replaced atomically.
+
+use super::Sink;
+use std::fs::File;
+use std::io::{self, BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// Writes rows as CSV with a `time` column first.
+pub struct CsvSink<W: Write> {
+    writer: csv::Writer<W>,
+    number: ryu::Buffer,
+}
+
+impl<W: Write> CsvSink<W> {
+    pub fn new(out: W) -> Self {
+        CsvSink {
+            writer: csv::WriterBuilder::new()
+                .buffer_capacity(1 << 16)
+                .from_writer(out),
+            number: ryu::Buffer::new(),
+        }
+    }
+
+    /// Flushes and hands back the underlying writer.
+    pub fn into_inner(self) -> io::Result<W> {
+        self.writer.into_inner().map_err(|e| e.into_error())
+    }
+
+    fn field(&mut self, x: f64) -> csv::Result<()> {
+        // ryu writes 1.0 as "1.0" and 1e21 as "1e21": shortest text that reads back exactly.
+        self.writer.write_field(self.number.format(x))
+    }
+}
+
+fn io_error(e: csv::Error) -> io::Error {
+    match e.into_kind() {
+        csv::ErrorKind::Io(e) => e,
+        other => io::Error::other(format!("{other:?}")),
+    }
+}
+
+impl<W: Write> Sink for CsvSink<W> {
+    fn begin(&mut self, columns: &[String]) -> io::Result<()> {
+        self.writer
+            .write_record(std::iter::once("time").chain(columns.iter().map(String::as_str)))
+            .map_err(io_error)
+    }
+
+    fn row(&mut self, time: f64, values: &[f64]) -> io::Result<()> {
+        self.field(time).map_err(io_error)?;
+        for &v in values {
+            self.field(v).map_err(io_error)?;
+        }
+        self.writer.write_record(None::<&[u8]>).map_err(io_error)
+    }
+
+    fn finish(&mut self) -> io::Result<()> {
+        self.writer.flush()
+    }
+}
+
+/// A file that appears at its path only when `commit` is called: it is written under a
+/// temporary name in the same directory and renamed into place, so a failed run never leaves
+/// a truncated file (the temporary one is removed on drop).
+pub struct AtomicFile {
+    path: PathBuf,
+    temp: tempfile::NamedTempFile,
+}
+
+impl AtomicFile {
+    pub fn create(path: &Path) -> io::Result<Self> {
+        let dir = match path.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p,
+            _ => Path::new("."),
+        };
+        let temp = tempfile::Builder::new()
+            .prefix(".stockflow-")
+            .suffix(".partial")
+            .tempfile_in(dir)?;
+        Ok(AtomicFile {
+            path: path.to_path_buf(),
+            temp,
+        })
+    }
+
+    pub fn writer(&self) -> io::Result<BufWriter<File>> {
+        Ok(BufWriter::with_capacity(1 << 16, self.temp.reopen()?))
+    }
+
+    /// Moves the finished file into place.
+    pub fn commit(self) -> io::Result<()> {
+        self.temp.as_file().sync_all()?;
+        self.temp.persist(&self.path).map_err(|e| e.error)?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn writes_shortest_round_trip_numbers() {
+        let mut sink = CsvSink::new(Vec::new());
+        sink.begin(&["A".to_string(), "B".to_string()]).unwrap();
+        sink.row(0.03, &[0.1 + 0.2, -1e-7]).unwrap();
+        sink.finish().unwrap();
+        let text = String::from_utf8(sink.into_inner().unwrap()).unwrap();
+        assert_eq!(text, "time,A,B\n0.03,0.30000000000000004,-1e-7\n");
+    }
+}

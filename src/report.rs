@@ -1,0 +1,108 @@
+//! Renders diagnostics against their source: `file:line:col`, the line, and a caret.
+
+use crate::diagnostic::{Diagnostic, Severity, Span};
+use std::fmt::Write;
+
+/// A listing's text and the path it is reported under.
+#[derive(Debug, Clone)]
+pub struct Source {
+    pub path: String,
+    pub text: String,
+}
+
+impl Source {
+    pub fn new(path: impl Into<String>, text: impl Into<String>) -> Self {
+        Source {
+            path: path.into(),
+            text: text.into(),
+        }
+    }
+
+    /// 1-based line and column (in characters) of a byte offset.
+    pub fn line_col(&self, offset: usize) -> (usize, usize) {
+        let offset = offset.min(self.text.len());
+        let before = &self.text[..offset];
+        let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+        let line = before.matches('\n').count() + 1;
+        (line, before[line_start..].chars().count() + 1)
+    }
+
+    fn line_text(&self, line: usize) -> &str {
+        self.text
+            .lines()
+            .nth(line - 1)
+            .unwrap_or("")
+            .trim_end_matches('\r')
+    }
+
+    /// Where a span starts, as `path:line:col`.
+    pub fn location(&self, span: Span) -> String {
+        let (line, col) = self.line_col(span.start);
+        format!("{}:{}:{}", self.path, line, col)
+    }
+
+    pub fn render(&self, diagnostic: &Diagnostic) -> String {
+        let kind = match diagnostic.severity {
+            Severity::Error => "error",
+            Severity::Warning => "warning",
+        };
+        let (line, col) = self.line_col(diagnostic.span.start);
+        let text = self.line_text(line);
+        let gutter = line.to_string().len();
+        let pad = " ".repeat(gutter);
+        // A span that runs onto later lines is underlined to the end of its first line.
+        let first_line_end = text.chars().count() + 1;
+        let (_, end_col) = self.line_col(diagnostic.span.end);
+        let end_col = if self.line_col(diagnostic.span.end).0 == line {
+            end_col
+        } else {
+            first_line_end
+        };
+        let carets = "^".repeat(end_col.saturating_sub(col).max(1));
+        let mut out = String::new();
+        let _ = writeln!(out, "{kind}: {}", diagnostic.message);
+        let _ = writeln!(out, "{pad}--> {}:{line}:{col}", self.path);
+        let _ = writeln!(out, "{pad} |");
+        let _ = writeln!(out, "{line} | {text}");
+        let indent: String = text
+            .chars()
+            .take(col - 1)
+            .map(|c| if c == '\t' { '\t' } else { ' ' })
+            .collect();
+        let _ = writeln!(out, "{pad} | {indent}{carets} {}", diagnostic.label);
+        for (span, what) in &diagnostic.related {
+            let _ = writeln!(out, "{pad} = note: {what} at {}", self.location(*span));
+        }
+        for note in &diagnostic.notes {
+            let _ = writeln!(out, "{pad} = note: {note}");
+        }
+        out.lines()
+            .map(str::trim_end)
+            .collect::<Vec<_>>()
+            .join("\n")
+            + "\n"
+    }
+
+    pub fn render_all(&self, diagnostics: &[Diagnostic]) -> String {
+        diagnostics
+            .iter()
+            .map(|d| self.render(d))
+            .collect::<Vec<_>>()
+            .join("\n")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn renders_line_column_and_caret() {
+        let src = Source::new("m.lst", "const A = 1\naux B = A + C\n");
+        let d = Diagnostic::error(Span::new(24, 25), "undefined name `C`", "not defined");
+        assert_eq!(
+            src.render(&d),
+            "error: undefined name `C`\n --> m.lst:2:13\n  |\n2 | aux B = A + C\n  |             ^ not defined\n"
+        );
+    }
+}

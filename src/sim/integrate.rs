@@ -1,0 +1,107 @@
+//! The integration methods: Euler, Heun (RK2) and classic RK4, over the level slots.
+
+use super::run::{Phase, Quantity, RunError, Simulation};
+use crate::eval::walk::eval;
+use crate::model::Method;
+
+/// Scratch vectors for the stages, allocated once per run.
+pub struct Stages {
+    start: Vec<f64>,
+    k: [Vec<f64>; 4],
+}
+
+impl Stages {
+    pub fn new(levels: usize) -> Self {
+        Stages {
+            start: vec![0.0; levels],
+            k: std::array::from_fn(|_| vec![0.0; levels]),
+        }
+    }
+}
+
+impl Simulation<'_> {
+    /// Advances the levels from step `n` to `n + 1`; the auxiliaries of step `n` are current.
+    pub(super) fn advance(&mut self, n: u64) -> Result<(), RunError> {
+        let dt = self.grid.dt;
+        let levels = self.program.layout.first_level
+            ..self.program.layout.first_level + self.program.layout.level_count;
+        self.rates(0)?;
+        match self.method {
+            Method::Euler => self.combine(&[(0, dt)], levels.clone(), false),
+            Method::Rk2 => {
+                self.stages
+                    .start
+                    .copy_from_slice(&self.values[levels.clone()]);
+                self.stage(n as f64 + 1.0, &[(0, dt)], 1)?;
+                self.combine(&[(0, dt / 2.0), (1, dt / 2.0)], levels.clone(), true);
+            }
+            Method::Rk4 => {
+                self.stages
+                    .start
+                    .copy_from_slice(&self.values[levels.clone()]);
+                let half = n as f64 + 0.5;
+                self.stage(half, &[(0, dt / 2.0)], 1)?;
+                self.stage(half, &[(1, dt / 2.0)], 2)?;
+                self.stage(n as f64 + 1.0, &[(2, dt)], 3)?;
+                let sixth = dt / 6.0;
+                let weights = [(0, sixth), (1, 2.0 * sixth), (2, 2.0 * sixth), (3, sixth)];
+                self.combine(&weights, levels.clone(), true);
+            }
+        }
+        self.set_time(n as f64 + 1.0);
+        self.check_levels(levels)
+    }
+
+    /// Sets the levels to `start + Σ w·k`, evaluates the auxiliaries at step time `n` and
+    /// stores the rates in `k[into]`.
+    fn stage(&mut self, n: f64, weights: &[(usize, f64)], into: usize) -> Result<(), RunError> {
+        let first = self.program.layout.first_level;
+        let levels = first..first + self.program.layout.level_count;
+        self.combine(weights, levels, true);
+        self.set_time(n);
+        self.run_ops(&self.program.stage_ops, Phase::Stage)?;
+        self.rates(into)
+    }
+
+    /// Levels become `base + Σ w·k`, where base is the step's start (or the levels as they
+    /// are, for Euler, which needs no copy).
+    fn combine(
+        &mut self,
+        weights: &[(usize, f64)],
+        levels: std::ops::Range<usize>,
+        from_start: bool,
+    ) {
+        for (i, slot) in levels.enumerate() {
+            let base = if from_start {
+                self.stages.start[i]
+            } else {
+                self.values[slot]
+            };
+            let delta: f64 = weights.iter().map(|&(k, w)| w * self.stages.k[k][i]).sum();
+            self.values[slot] = base + delta;
+        }
+    }
+
+    fn rates(&mut self, into: usize) -> Result<(), RunError> {
+        let nodes = &self.program.nodes;
+        for (i, &(node, var)) in self.program.rates.iter().enumerate() {
+            let rate = eval(nodes, node, &self.values);
+            if !rate.is_finite() {
+                return Err(self.not_finite(var, Quantity::Rate, rate));
+            }
+            self.stages.k[into][i] = rate;
+        }
+        Ok(())
+    }
+
+    fn check_levels(&self, levels: std::ops::Range<usize>) -> Result<(), RunError> {
+        for (i, slot) in levels.enumerate() {
+            let value = self.values[slot];
+            if !value.is_finite() {
+                let var = self.program.rates[i].1;
+                return Err(self.not_finite(var, Quantity::Level, value));
+            }
+        }
+        Ok(())
+    }
+}

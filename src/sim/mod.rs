@@ -1,0 +1,8 @@
+//! Running a lowered model: settings, the time grid, the step loop and the integrators.
+
+mod integrate;
+mod run;
+pub mod settings;
+
+pub use run::{Quantity, RunError, Simulation};
+pub use settings::{RunSettings, SettingsOverride, TimeGrid};

@@ -1,0 +1,211 @@
+//! The step loop: initial values, auxiliaries at each step, rows to the sink, errors on NaN.
+
+use super::integrate::Stages;
+use super::settings::{RunSettings, TimeGrid};
+use crate::builtins;
+use crate::eval::walk::eval;
+use crate::eval::{Lowered, Op, OpKind, Slot, TIME_SLOT};
+use crate::model::{Method, VarId};
+use crate::output::Sink;
+use std::io;
+
+/// Why a run stopped early.
+#[derive(Debug)]
+pub enum RunError {
+    /// A value that is NaN or infinite.
+    NotFinite {
+        var: VarId,
+        what: Quantity,
+        time: f64,
+        value: f64,
+    },
+    Output(io::Error),
+}
+
+/// Which value of a variable went bad.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Quantity {
+    /// An auxiliary, a level's initial value, or a builtin inside the equation.
+    Value,
+    /// A level's rate of change (its flow).
+    Rate,
+    /// A level after an integration step.
+    Level,
+}
+
+impl From<io::Error> for RunError {
+    fn from(e: io::Error) -> Self {
+        RunError::Output(e)
+    }
+}
+
+/// Where in the step an op runs, which decides what once-per-step states do.
+#[derive(Clone, Copy)]
+pub(super) enum Phase {
+    /// Computing initial values: DERIVN is 0 and nothing is remembered.
+    Init,
+    /// The start of step `n`: once-per-step states update.
+    StepStart(u64),
+    /// A later integrator stage: once-per-step states keep their values.
+    Stage,
+}
+
+pub struct Simulation<'p> {
+    pub(super) program: &'p Lowered,
+    pub(super) grid: TimeGrid,
+    pub(super) method: Method,
+    pub(super) values: Vec<f64>,
+    history: Vec<f64>,
+    pub(super) stages: Stages,
+    outputs: Vec<Slot>,
+    columns: Vec<String>,
+    row: Vec<f64>,
+}
+
+impl<'p> Simulation<'p> {
+    /// Prepares a run; `outputs` are the slots saved in each row, under `columns`.
+    pub fn new(
+        program: &'p Lowered,
+        settings: &RunSettings,
+        outputs: Vec<Slot>,
+        columns: Vec<String>,
+    ) -> Result<Self, String> {
+        let grid = settings.grid()?;
+        let levels = program.layout.level_count;
+        Ok(Simulation {
+            program,
+            grid,
+            method: settings.method,
+            values: program.initial.clone(),
+            history: vec![0.0; program.history_len],
+            stages: Stages::new(levels),
+            row: vec![0.0; outputs.len()],
+            outputs,
+            columns,
+        })
+    }
+
+    /// The slot vector as it stands (after a run: the values at the last step).
+    pub fn values(&self) -> &[f64] {
+        &self.values
+    }
+
+    /// Runs from the start time to the stop time, sending every saved row to `sink`.
+    pub fn run<S: Sink + ?Sized>(&mut self, sink: &mut S) -> Result<(), RunError> {
+        self.initialize()?;
+        sink.begin(&self.columns)?;
+        let grid = self.grid;
+        for n in 0..=grid.steps {
+            self.set_time(n as f64);
+            self.run_ops(&self.program.step_ops, Phase::StepStart(n))?;
+            if n % grid.save_stride == 0 {
+                self.emit(sink)?;
+            }
+            if n == grid.steps {
+                break;
+            }
+            self.advance(n)?;
+        }
+        sink.finish()?;
+        Ok(())
+    }
+
+    fn initialize(&mut self) -> Result<(), RunError> {
+        self.values.copy_from_slice(&self.program.initial);
+        self.history.fill(0.0);
+        self.set_time(0.0);
+        self.run_ops(&self.program.init_ops, Phase::Init)
+    }
+
+    pub(super) fn set_time(&mut self, n: f64) {
+        self.values[TIME_SLOT as usize] = self.grid.at(n);
+    }
+
+    pub(super) fn time(&self) -> f64 {
+        self.values[TIME_SLOT as usize]
+    }
+
+    fn emit<S: Sink + ?Sized>(&mut self, sink: &mut S) -> io::Result<()> {
+        for (out, &slot) in self.row.iter_mut().zip(&self.outputs) {
+            *out = self.values[slot as usize];
+        }
+        sink.row(self.time(), &self.row)
+    }
+
+    pub(super) fn run_ops(&mut self, ops: &[Op], phase: Phase) -> Result<(), RunError> {
+        let nodes = &self.program.nodes;
+        for op in ops {
+            let value = match op.kind {
+                OpKind::Eval(node) => eval(nodes, node, &self.values),
+                OpKind::Pulse {
+                    volume,
+                    first,
+                    interval,
+                } => builtins::pulse(
+                    eval(nodes, volume, &self.values),
+                    eval(nodes, first, &self.values),
+                    eval(nodes, interval, &self.values),
+                    self.values[TIME_SLOT as usize],
+                    self.grid.dt,
+                ),
+                OpKind::Derivn {
+                    arg,
+                    order,
+                    history,
+                } => {
+                    let x = eval(nodes, arg, &self.values);
+                    let memory = &mut self.history[history as usize..][..order as usize];
+                    match phase {
+                        Phase::Init => 0.0,
+                        Phase::StepStart(n) => backward_difference(x, memory, n, self.grid.dt),
+                        Phase::Stage => unreachable!("stage programs hold no once-per-step states"),
+                    }
+                }
+            };
+            if !value.is_finite() {
+                return Err(self.not_finite(op.var, Quantity::Value, value));
+            }
+            self.values[op.target as usize] = value;
+        }
+        Ok(())
+    }
+
+    pub(super) fn not_finite(&self, var: VarId, what: Quantity, value: f64) -> RunError {
+        RunError::NotFinite {
+            var,
+            what,
+            time: self.time(),
+            value,
+        }
+    }
+}
+
+/// The `memory.len()`-th backward difference of `x` at step `n`, remembering this step's
+/// differences of every lower order in `memory`. Order k is 0 until k steps have passed.
+fn backward_difference(x: f64, memory: &mut [f64], n: u64, dt: f64) -> f64 {
+    let mut difference = x;
+    for (k, previous) in memory.iter_mut().enumerate() {
+        let next = if n > k as u64 {
+            (difference - *previous) / dt
+        } else {
+            0.0
+        };
+        *previous = difference;
+        difference = next;
+    }
+    difference
+}
+
+#[cfg(test)]
+mod tests {
+    use super::backward_difference;
+
+    #[test]
+    fn second_difference_of_a_square_is_two() {
+        let mut memory = [0.0; 2];
+        let d: Vec<f64> = (0..5u64)
+            .map(|n| backward_difference((n * n) as f64, &mut memory, n, 1.0))
+            .collect();
+        assert_eq!(d, vec![0.0, 0.0, 2.0, 2.0, 2.0]);
+    }
+}

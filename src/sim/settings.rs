@@ -1,0 +1,153 @@
+//! Run settings: what the listing says, overridden by the command line, then checked.
+
+use crate::model::{FileSettings, Method};
+
+/// Settings given outside the listing (command line, REPL); `None` keeps the listing's.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SettingsOverride {
+    pub start: Option<f64>,
+    pub stop: Option<f64>,
+    pub dt: Option<f64>,
+    pub method: Option<Method>,
+    pub save_every: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunSettings {
+    pub start: f64,
+    pub stop: f64,
+    pub dt: f64,
+    pub method: Method,
+    /// Time between saved rows.
+    pub save_every: f64,
+}
+
+impl RunSettings {
+    /// Merges the listing's settings with overrides; stop and dt must come from one of them.
+    pub fn resolve(file: &FileSettings, over: &SettingsOverride) -> Result<RunSettings, String> {
+        let missing = |what: &str, key: &str, flag: &str| {
+            format!("no {what} given: add `settings {key} = ...` to the listing or pass {flag}")
+        };
+        let dt = over
+            .dt
+            .or(file.dt)
+            .ok_or_else(|| missing("time step", "dt", "--dt"))?;
+        let settings = RunSettings {
+            start: over.start.or(file.start).unwrap_or(0.0),
+            stop: over
+                .stop
+                .or(file.stop)
+                .ok_or_else(|| missing("stop time", "stop", "--stop"))?,
+            dt,
+            method: over.method.or(file.method).unwrap_or_default(),
+            save_every: over.save_every.or(file.save_every).unwrap_or(dt),
+        };
+        settings.grid()?;
+        Ok(settings)
+    }
+
+    /// The time grid these settings describe, or why they describe none.
+    pub fn grid(&self) -> Result<TimeGrid, String> {
+        let RunSettings {
+            start,
+            stop,
+            dt,
+            save_every,
+            ..
+        } = *self;
+        if !(start.is_finite() && stop.is_finite() && dt.is_finite()) {
+            return Err("start, stop and dt must be finite numbers".into());
+        }
+        if dt <= 0.0 {
+            return Err(format!("dt must be positive, found {dt}"));
+        }
+        if stop < start {
+            return Err(format!("stop time {stop} is before start time {start}"));
+        }
+        let steps = whole_multiple(stop - start, dt).ok_or_else(|| {
+            format!(
+                "stop - start = {} is not a whole number of dt = {dt} steps",
+                stop - start
+            )
+        })?;
+        let save_stride = whole_multiple(save_every, dt)
+            .filter(|&k| k >= 1)
+            .ok_or_else(|| {
+                format!("save interval {save_every} is not a positive multiple of dt = {dt}")
+            })?;
+        Ok(TimeGrid::new(start, dt, steps, save_stride))
+    }
+}
+
+/// `x / unit` when it is a whole number (to 1e-9 relative), else `None`.
+fn whole_multiple(x: f64, unit: f64) -> Option<u64> {
+    let k = (x / unit).round();
+    let tolerance = 1e-9 * k.max(1.0);
+    (k >= 0.0 && (x / unit - k).abs() <= tolerance && k < 1e15).then_some(k as u64)
+}
+
+/// The times of a run, `start + n*dt`, computed from `n` and never accumulated.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TimeGrid {
+    pub start: f64,
+    pub dt: f64,
+    pub steps: u64,
+    /// Rows are saved every `save_stride` steps.
+    pub save_stride: u64,
+    /// `1/dt` when that is a whole number: then TIME is `start + n/per_unit`, which is the
+    /// correctly rounded decimal (0.03, not 0.030000000000000002, for dt = 0.01).
+    per_unit: Option<f64>,
+}
+
+impl TimeGrid {
+    pub fn new(start: f64, dt: f64, steps: u64, save_stride: u64) -> Self {
+        let per_unit = whole_multiple(1.0, dt).map(|m| m as f64);
+        TimeGrid {
+            start,
+            dt,
+            steps,
+            save_stride,
+            per_unit,
+        }
+    }
+
+    /// The time at step `n` (fractional `n` for integrator stages).
+    pub fn at(&self, n: f64) -> f64 {
+        match self.per_unit {
+            Some(m) => self.start + n / m,
+            None => self.start + n * self.dt,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn settings(start: f64, stop: f64, dt: f64, save_every: f64) -> RunSettings {
+        RunSettings {
+            start,
+            stop,
+            dt,
+            method: Method::Euler,
+            save_every,
+        }
+    }
+
+    #[test]
+    fn times_are_exact_decimals_on_a_decimal_grid() {
+        let grid = settings(0.0, 200.0, 0.01, 1.0).grid().unwrap();
+        assert_eq!((grid.steps, grid.save_stride), (20000, 100));
+        assert_eq!(grid.at(3.0), 0.03);
+        assert_eq!(grid.at(20000.0), 200.0);
+        assert_eq!(grid.at(0.5), 0.005);
+    }
+
+    #[test]
+    fn uneven_grids_are_refused() {
+        assert!(settings(0.0, 1.0, 0.3, 0.3).grid().is_err());
+        assert!(settings(0.0, 1.0, 0.25, 0.1).grid().is_err());
+        assert!(settings(0.0, 1.0, -0.1, 0.1).grid().is_err());
+        assert!(settings(0.0, 1.0, 0.1, 0.3).grid().is_ok());
+    }
+}

@@ -1,0 +1,345 @@
+//! Parses listing text into the AST with pest; parse errors become diagnostics in words.
+
+use super::ast::*;
+use crate::diagnostic::{Diagnostic, Span};
+use pest::Parser;
+use pest::iterators::Pair;
+use pest::pratt_parser::{Assoc, Op, PrattParser};
+use std::sync::OnceLock;
+
+#[derive(pest_derive::Parser)]
+#[grammar = "../grammar/listing.pest"]
+struct ListingParser;
+
+fn pratt() -> &'static PrattParser<Rule> {
+    static PRATT: OnceLock<PrattParser<Rule>> = OnceLock::new();
+    PRATT.get_or_init(|| {
+        use Assoc::*;
+        PrattParser::new()
+            .op(Op::infix(Rule::or, Left))
+            .op(Op::infix(Rule::and, Left))
+            .op(Op::prefix(Rule::not))
+            .op(Op::infix(Rule::eq, Left)
+                | Op::infix(Rule::ne, Left)
+                | Op::infix(Rule::lt, Left)
+                | Op::infix(Rule::le, Left)
+                | Op::infix(Rule::gt, Left)
+                | Op::infix(Rule::ge, Left))
+            .op(Op::infix(Rule::add, Left) | Op::infix(Rule::sub, Left))
+            .op(Op::infix(Rule::mul, Left) | Op::infix(Rule::div, Left))
+            .op(Op::prefix(Rule::neg) | Op::prefix(Rule::pos))
+            .op(Op::infix(Rule::pow, Right))
+    })
+}
+
+/// Parses a whole listing. A syntax error stops the parse, so at most one diagnostic comes back.
+pub fn parse_listing(text: &str) -> Result<Listing, Diagnostic> {
+    let mut pairs = ListingParser::parse(Rule::listing, text).map_err(syntax_error)?;
+    let listing = pairs
+        .next()
+        .expect("the listing rule always yields one pair");
+    let statements = listing
+        .into_inner()
+        .filter(|p| p.as_rule() != Rule::EOI)
+        .map(statement)
+        .collect::<Result<_, _>>()?;
+    Ok(Listing { statements })
+}
+
+/// Parses a single expression (used by tests and tools that evaluate snippets).
+pub fn parse_expr(text: &str) -> Result<Expr, Diagnostic> {
+    let mut pairs = ListingParser::parse(Rule::expr, text).map_err(syntax_error)?;
+    let pair = pairs.next().expect("the expr rule always yields one pair");
+    let end = pair.as_span().end();
+    if end < text.trim_end().len() {
+        return Err(Diagnostic::error(
+            Span::new(end, text.len()),
+            "unexpected text after the expression",
+            "expected an operator or the end",
+        ));
+    }
+    expr(pair)
+}
+
+fn span_of(pair: &Pair<Rule>) -> Span {
+    let s = pair.as_span();
+    Span::new(s.start(), s.end())
+}
+
+fn statement(pair: Pair<Rule>) -> Result<Statement, Diagnostic> {
+    let span = span_of(&pair);
+    match pair.as_rule() {
+        Rule::equation => {
+            let mut inner = pair.into_inner();
+            let kind = match inner.next().expect("keyword").as_rule() {
+                Rule::init_kw => EquationKind::Init,
+                Rule::flow_kw => EquationKind::Flow,
+                Rule::aux_kw => EquationKind::Aux,
+                _ => EquationKind::Const,
+            };
+            let name = ident(inner.next().expect("name"));
+            let expr = expr(inner.next().expect("expression"))?;
+            Ok(Statement::Equation(Equation {
+                kind,
+                name,
+                expr,
+                span,
+            }))
+        }
+        Rule::settings => pair
+            .into_inner()
+            .filter(|p| p.as_rule() == Rule::setting)
+            .map(setting)
+            .collect::<Result<_, _>>()
+            .map(Statement::Settings),
+        rule => unreachable!("grammar yields no statement {rule:?}"),
+    }
+}
+
+fn setting(pair: Pair<Rule>) -> Result<Setting, Diagnostic> {
+    let span = span_of(&pair);
+    let mut inner = pair.into_inner();
+    let key = ident(inner.next().expect("setting key"));
+    let value_pair = inner.next().expect("setting value");
+    let value = match value_pair.as_rule() {
+        Rule::number => SettingValue::Number(number(&value_pair)?),
+        _ => SettingValue::Word(value_pair.as_str().to_string()),
+    };
+    Ok(Setting { key, value, span })
+}
+
+fn ident(pair: Pair<Rule>) -> Ident {
+    Ident {
+        text: pair.as_str().to_string(),
+        span: span_of(&pair),
+    }
+}
+
+fn number(pair: &Pair<Rule>) -> Result<f64, Diagnostic> {
+    pair.as_str().parse::<f64>().map_err(|_| {
+        Diagnostic::error(
+            span_of(pair),
+            "malformed number",
+            "expected a decimal number",
+        )
+    })
+}
+
+fn expr(pair: Pair<Rule>) -> Result<Expr, Diagnostic> {
+    pratt()
+        .map_primary(primary)
+        .map_prefix(|op, rhs| {
+            let rhs = rhs?;
+            let op_span = span_of(&op);
+            let op = match op.as_rule() {
+                Rule::neg => UnaryOp::Neg,
+                Rule::pos => UnaryOp::Plus,
+                _ => UnaryOp::Not,
+            };
+            Ok(Expr {
+                span: op_span.to(rhs.span),
+                kind: ExprKind::Unary(op, Box::new(rhs)),
+            })
+        })
+        .map_infix(|lhs, op, rhs| {
+            let (lhs, rhs) = (lhs?, rhs?);
+            let op = binary_op(op.as_rule());
+            Ok(Expr {
+                span: lhs.span.to(rhs.span),
+                kind: ExprKind::Binary(op, Box::new(lhs), Box::new(rhs)),
+            })
+        })
+        .parse(pair.into_inner())
+}
+
+fn binary_op(rule: Rule) -> BinaryOp {
+    match rule {
+        Rule::add => BinaryOp::Add,
+        Rule::sub => BinaryOp::Sub,
+        Rule::mul => BinaryOp::Mul,
+        Rule::div => BinaryOp::Div,
+        Rule::pow => BinaryOp::Pow,
+        Rule::eq => BinaryOp::Eq,
+        Rule::ne => BinaryOp::Ne,
+        Rule::lt => BinaryOp::Lt,
+        Rule::le => BinaryOp::Le,
+        Rule::gt => BinaryOp::Gt,
+        Rule::ge => BinaryOp::Ge,
+        Rule::and => BinaryOp::And,
+        Rule::or => BinaryOp::Or,
+        rule => unreachable!("grammar yields no infix operator {rule:?}"),
+    }
+}
+
+fn primary(pair: Pair<Rule>) -> Result<Expr, Diagnostic> {
+    let span = span_of(&pair);
+    let kind = match pair.as_rule() {
+        Rule::number => ExprKind::Number(number(&pair)?),
+        Rule::name => ExprKind::Name(pair.as_str().to_string()),
+        Rule::call => {
+            let mut inner = pair.into_inner();
+            let name = ident(inner.next().expect("function name"));
+            let args = inner.map(expr).collect::<Result<_, _>>()?;
+            ExprKind::Call(name, args)
+        }
+        Rule::expr => return expr(pair).map(|e| Expr { span, ..e }),
+        rule => unreachable!("grammar yields no primary {rule:?}"),
+    };
+    Ok(Expr { kind, span })
+}
+
+/// Turns pest's rule lists into a sentence a modeller can read.
+fn syntax_error(err: pest::error::Error<Rule>) -> Diagnostic {
+    use pest::error::{ErrorVariant, InputLocation};
+    let start = match err.location {
+        InputLocation::Pos(p) => p,
+        InputLocation::Span((s, _)) => s,
+    };
+    let found = found_text(err.line(), err.line_col.clone());
+    let expected = match &err.variant {
+        ErrorVariant::ParsingError { positives, .. } => expected_words(positives),
+        ErrorVariant::CustomError { message } => message.clone(),
+    };
+    let end = start + found.len().max(1);
+    Diagnostic::error(
+        Span::new(start, end),
+        format!("syntax error: unexpected {}", describe_found(&found)),
+        format!("expected {expected}"),
+    )
+}
+
+fn found_text(line: &str, line_col: pest::error::LineColLocation) -> String {
+    let col = match line_col {
+        pest::error::LineColLocation::Pos((_, c))
+        | pest::error::LineColLocation::Span((_, c), _) => c,
+    };
+    let rest: String = line.chars().skip(col - 1).collect();
+    let rest = rest.trim_end();
+    let word: String = rest
+        .chars()
+        .take_while(|c| c.is_ascii_alphanumeric() || *c == '_' || *c == '.')
+        .collect();
+    if word.is_empty() {
+        rest.chars().take(1).collect()
+    } else {
+        word
+    }
+}
+
+fn describe_found(found: &str) -> String {
+    if found.is_empty() {
+        "end of input".to_string()
+    } else {
+        format!("`{found}`")
+    }
+}
+
+fn expected_words(rules: &[Rule]) -> String {
+    let mut words: Vec<&str> = Vec::new();
+    for rule in rules {
+        let word = rule_words(*rule);
+        if !words.contains(&word) {
+            words.push(word);
+        }
+    }
+    match words.as_slice() {
+        [] => "something else".to_string(),
+        [one] => one.to_string(),
+        [init @ .., last] => format!("{} or {last}", init.join(", ")),
+    }
+}
+
+fn rule_words(rule: Rule) -> &'static str {
+    match rule {
+        Rule::equation | Rule::init_kw | Rule::flow_kw | Rule::aux_kw | Rule::const_kw => {
+            "an equation keyword (init, flow, aux, const)"
+        }
+        Rule::settings | Rule::settings_kw => "`settings`",
+        Rule::EOI => "the end of the listing",
+        Rule::name => "a name",
+        Rule::number => "a number",
+        Rule::expr | Rule::call | Rule::neg | Rule::pos | Rule::not => "an expression",
+        Rule::add
+        | Rule::sub
+        | Rule::mul
+        | Rule::div
+        | Rule::pow
+        | Rule::le
+        | Rule::ge
+        | Rule::ne
+        | Rule::lt
+        | Rule::gt
+        | Rule::eq
+        | Rule::and
+        | Rule::or => "an operator",
+        Rule::setting => "a setting `key = value`",
+        _ => "valid syntax",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn show(e: &Expr) -> String {
+        match &e.kind {
+            ExprKind::Number(n) => n.to_string(),
+            ExprKind::Name(n) => n.clone(),
+            ExprKind::Unary(op, a) => format!("({op:?} {})", show(a)),
+            ExprKind::Binary(op, a, b) => format!("({op:?} {} {})", show(a), show(b)),
+            ExprKind::Call(f, args) => format!(
+                "{}[{}]",
+                f.text,
+                args.iter().map(show).collect::<Vec<_>>().join(",")
+            ),
+        }
+    }
+
+    fn shown(text: &str) -> String {
+        show(&parse_expr(text).unwrap())
+    }
+
+    #[test]
+    fn precedence_follows_arithmetic() {
+        assert_eq!(shown("1+2*3"), "(Add 1 (Mul 2 3))");
+        assert_eq!(shown("-2^2"), "(Neg (Pow 2 2))");
+        assert_eq!(shown("2^3^2"), "(Pow 2 (Pow 3 2))");
+        assert_eq!(shown("2^-1"), "(Pow 2 (Neg 1))");
+        assert_eq!(shown("a-b-c"), "(Sub (Sub a b) c)");
+        assert_eq!(
+            shown("a < b + 1 and not c or d"),
+            "(Or (And (Lt a (Add b 1)) (Not c)) d)"
+        );
+    }
+
+    #[test]
+    fn paper_spellings_parse() {
+        assert_eq!(shown("ABS(TE11) > = TE11MAX"), "(Ge ABS[TE11] TE11MAX)");
+        assert_eq!(
+            shown("STEP(.1,20) + -STEP(.1,40)"),
+            "(Add STEP[0.1,20] (Neg STEP[0.1,40]))"
+        );
+        assert_eq!(shown("PULSE\n(.3,60,160)"), "PULSE[0.3,60,160]");
+        assert_eq!(shown("a <> b"), "(Ne a b)");
+        assert_eq!(shown("1e-3 + 2.5E+2 + 5."), "(Add (Add 0.001 250) 5)");
+    }
+
+    #[test]
+    fn equations_wrap_and_end_at_the_next_keyword() {
+        let l =
+            parse_listing("aux A = (1/T0)*(F -\n  K3)\nAUX b = 1 // note\nconst T0 = 5").unwrap();
+        assert_eq!(l.statements.len(), 3);
+        let Statement::Equation(e) = &l.statements[1] else {
+            panic!()
+        };
+        assert_eq!((e.kind, e.name.text.as_str()), (EquationKind::Aux, "b"));
+    }
+
+    #[test]
+    fn syntax_errors_say_what_was_expected() {
+        let err = parse_listing("aux A = 1 +\naux B = 2").unwrap_err();
+        assert_eq!(err.message, "syntax error: unexpected `aux`");
+        assert_eq!(err.label, "expected an expression, a number or a name");
+        assert_eq!(err.span.start, 12);
+    }
+}
