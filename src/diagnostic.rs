@@ -81,7 +81,7 @@ pub fn closest<'a>(wanted: &str, known: impl IntoIterator<Item = &'a str>) -> Op
     let limit = (wanted.len() / 3).max(1);
     known
         .into_iter()
-        .map(|k| (strsim::levenshtein(&wanted, &k.to_ascii_uppercase()), k))
+        .map(|k| (strsim::osa_distance(&wanted, &k.to_ascii_uppercase()), k))
         .filter(|(d, _)| *d <= limit)
         .min_by_key(|(d, _)| *d)
         .map(|(_, k)| k)

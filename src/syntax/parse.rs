@@ -236,7 +236,12 @@ fn describe_found(found: &str) -> String {
 
 fn expected_words(rules: &[Rule]) -> String {
     let mut words: Vec<&str> = Vec::new();
-    for rule in rules {
+    // "The end of the listing" is only worth saying when nothing else would do.
+    let rules: Vec<Rule> = match rules.iter().any(|&r| r != Rule::EOI) {
+        true => rules.iter().copied().filter(|&r| r != Rule::EOI).collect(),
+        false => rules.to_vec(),
+    };
+    for rule in &rules {
         let word = rule_words(*rule);
         if !words.contains(&word) {
             words.push(word);

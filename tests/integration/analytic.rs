@@ -1,0 +1,117 @@
+//! Integrators against analytic solutions: exact Euler decay and measured orders of accuracy.
+
+use crate::support::*;
+use stockflow::RunRequest;
+use stockflow::model::Method;
+use stockflow::sim::SettingsOverride;
+
+const DECAY: &str = "
+settings stop = 10, dt = 0.25
+init X = 1
+flow X = -dt*K*X
+const K = 0.5
+";
+
+#[test]
+fn euler_decay_is_exactly_the_geometric_sequence() {
+    // With k*dt = 1/8, x - dt*k*x and x*(1 - k*dt) round identically, so equality is exact.
+    let x = column(&run(DECAY), "X");
+    let mut expected = 1.0_f64;
+    for (n, value) in x.iter().enumerate() {
+        assert_eq!(*value, expected, "step {n}");
+        expected *= 0.875;
+    }
+    assert_eq!(x.len(), 41);
+}
+
+#[test]
+fn euler_decay_matches_the_closed_form() {
+    let text = "settings stop = 5, dt = 0.1\ninit X = 2\nflow X = -dt*0.3*X";
+    let x = column(&run(text), "X");
+    for (n, value) in x.iter().enumerate() {
+        let exact = 2.0 * (1.0 - 0.3 * 0.1_f64).powi(n as i32);
+        assert!(
+            close(*value, exact, 1e-13, 0.0),
+            "step {n}: {value} vs {exact}"
+        );
+    }
+}
+
+/// Error at t = 1 of dX/dt = -X, X(0) = 1, for a method and step.
+fn decay_error(method: Method, dt: f64) -> f64 {
+    let request = RunRequest {
+        settings: SettingsOverride {
+            method: Some(method),
+            dt: Some(dt),
+            stop: Some(1.0),
+            save_every: Some(1.0),
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let x = column(&run_with("init X = 1\nflow X = -dt*X", &request), "X");
+    (x[1] - (-1.0_f64).exp()).abs()
+}
+
+fn measured_order(method: Method) -> f64 {
+    (decay_error(method, 0.1) / decay_error(method, 0.05)).log2()
+}
+
+#[test]
+fn integrators_have_their_orders() {
+    for (method, order) in [(Method::Euler, 1.0), (Method::Rk2, 2.0), (Method::Rk4, 4.0)] {
+        let measured = measured_order(method);
+        assert!(
+            (measured - order).abs() < 0.15,
+            "{method:?}: order {measured}"
+        );
+    }
+}
+
+#[test]
+fn rk_stages_see_their_own_time() {
+    // dX/dt = TIME: Heun and RK4 integrate a linear rate exactly; Euler lags by dt*t/2.
+    let text = "settings stop = 2, dt = 0.5\ninit X = 0\nflow X = +dt*TIME";
+    for method in [Method::Rk2, Method::Rk4] {
+        let request = RunRequest {
+            settings: SettingsOverride {
+                method: Some(method),
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let table = run_with(text, &request);
+        for (t, x) in table.times.iter().zip(column(&table, "X")) {
+            assert!(
+                close(x, t * t / 2.0, 1e-15, 1e-15),
+                "{method:?} at {t}: {x}"
+            );
+        }
+    }
+    let euler = column(&run(text), "X");
+    assert_eq!(euler, vec![0.0, 0.0, 0.25, 0.75, 1.5]);
+}
+
+#[test]
+fn initial_values_may_use_other_levels_and_auxiliaries() {
+    let text = "
+settings stop = 1, dt = 1
+init A = 3
+flow A = +dt*0
+aux TWICE = 2*A
+init B = TWICE + STARTTIME
+flow B = +dt*0
+";
+    let table = run(text);
+    assert_eq!(column(&table, "B")[0], 6.0);
+}
+
+#[test]
+fn set_overrides_consts_and_initial_values() {
+    let request = RunRequest {
+        set: vec![("k".into(), 0.0), ("X".into(), 4.0)],
+        ..Default::default()
+    };
+    let x = column(&run_with(DECAY, &request), "X");
+    assert!(x.iter().all(|&v| v == 4.0));
+}

@@ -1,0 +1,169 @@
+//! Each builtin against hand-computed values, run through the whole pipeline.
+
+use crate::support::*;
+use stockflow::RunRequest;
+use stockflow::model::Method;
+use stockflow::sim::SettingsOverride;
+
+/// Runs `expr` as an auxiliary over 0..stop and returns its values at each step.
+fn series(expr: &str, stop: f64, dt: f64) -> Vec<f64> {
+    let text = format!("settings stop = {stop}, dt = {dt}\naux Y = {expr}");
+    column(&run(&text), "Y")
+}
+
+fn value(expr: &str) -> f64 {
+    // TIME*0 keeps the expression from being folded away before the run.
+    series(&format!("TIME*0 + ({expr})"), 0.0, 1.0)[0]
+}
+
+#[test]
+fn arithmetic_functions() {
+    let cases: [(&str, f64); 22] = [
+        ("ABS(-2.5)", 2.5),
+        ("SIGN(-3)", -1.0),
+        ("SIGN(0)", 0.0),
+        ("SIGN(0.1)", 1.0),
+        ("MIN(3, 1, 2)", 1.0),
+        ("MAX(3, 1, 2)", 3.0),
+        ("SQRT(16)", 4.0),
+        ("EXP(0)", 1.0),
+        ("LN(EXP(2))", 2.0),
+        ("LOG10(1000)", 3.0),
+        ("INT(-2.5)", -3.0),
+        ("INT(2.7)", 2.0),
+        ("MOD(7, 3)", 1.0),
+        ("MOD(-7, 3)", 2.0),
+        ("ROUND(2.5)", 3.0),
+        ("ROUND(-0.4)", -0.0),
+        ("PI", std::f64::consts::PI),
+        ("PI()", std::f64::consts::PI),
+        ("SIN(PI/2)", 1.0),
+        ("COS(0)", 1.0),
+        ("TAN(0)", 0.0),
+        ("2^10", 1024.0),
+    ];
+    for (expr, expected) in cases {
+        assert_eq!(value(expr), expected, "{expr}");
+    }
+}
+
+#[test]
+fn comparisons_and_logic_give_one_or_zero() {
+    let cases: [(&str, f64); 10] = [
+        ("2 > = 1", 1.0),
+        ("2 >= 3", 0.0),
+        ("1 <> 1", 0.0),
+        ("1 < > 2", 1.0),
+        ("1 = 1", 1.0),
+        ("1 <= 1", 1.0),
+        ("1 < 1", 0.0),
+        ("1 AND 0", 0.0),
+        ("0 or 2", 1.0),
+        ("NOT 0", 1.0),
+    ];
+    for (expr, expected) in cases {
+        assert_eq!(value(expr), expected, "{expr}");
+    }
+}
+
+#[test]
+fn if_evaluates_only_the_chosen_branch() {
+    assert_eq!(value("IF(TIME = 0, 5, LN(-1))"), 5.0);
+    assert_eq!(value("IF(TIME <> 0, LN(-1), 7)"), 7.0);
+}
+
+#[test]
+fn step_on_and_off_the_grid() {
+    // dt 0.1: t0 = 0.3 is on the grid (fires at 0.3); t0 = 0.33 is not (fires at 0.3, the
+    // first step whose TIME + dt/2 passes it).
+    assert_eq!(
+        series("STEP(2, 0.3)", 0.5, 0.1),
+        vec![0.0, 0.0, 0.0, 2.0, 2.0, 2.0]
+    );
+    assert_eq!(
+        series("STEP(2, 0.33)", 0.5, 0.1),
+        vec![0.0, 0.0, 0.0, 2.0, 2.0, 2.0]
+    );
+    assert_eq!(
+        series("STEP(2, 0.36)", 0.5, 0.1),
+        vec![0.0, 0.0, 0.0, 0.0, 2.0, 2.0]
+    );
+}
+
+#[test]
+fn ramp_rises_from_its_start() {
+    assert_eq!(
+        series("RAMP(2, 1.5)", 3.0, 0.5),
+        vec![0.0, 0.0, 0.0, 0.0, 1.0, 2.0, 3.0]
+    );
+}
+
+#[test]
+fn pulse_moves_its_level_by_exactly_the_volume() {
+    // Events at 1.03, 3.03, 5.03 with dt 0.1: the steps at 1.0, 3.0 and 5.0 carry them.
+    let text = "settings stop = 6, dt = 0.1\ninit L = 0\nflow L = +dt*PULSE(5, 1.03, 2)\naux P = PULSE(5, 1.03, 2)";
+    for method in [Method::Euler, Method::Rk2, Method::Rk4] {
+        let request = RunRequest {
+            settings: SettingsOverride {
+                method: Some(method),
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let table = run_with(text, &request);
+        let level = column(&table, "L");
+        let pulse = column(&table, "P");
+        for (i, t) in table.times.iter().enumerate() {
+            let events = [1.0, 3.0, 5.0].iter().filter(|&&e| e < t - 0.05).count();
+            assert!(
+                close(level[i], 5.0 * events as f64, 1e-12, 1e-12),
+                "{method:?} L at {t}: {}",
+                level[i]
+            );
+            let fires = [1.0, 3.0, 5.0].iter().any(|e| (e - t).abs() < 0.05);
+            assert_eq!(pulse[i], if fires { 50.0 } else { 0.0 }, "P at {t}");
+        }
+    }
+}
+
+#[test]
+fn single_pulse_with_interval_zero() {
+    let fired = series("PULSE(1, 0.5, 0)", 3.0, 0.25);
+    assert_eq!(
+        fired,
+        vec![
+            0.0, 0.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        ]
+    );
+}
+
+#[test]
+fn derivn_takes_backward_differences() {
+    // x = t^2 with dt 0.5: first difference (t^2 - (t-dt)^2)/dt = 2t - dt, second = 2.
+    assert_eq!(
+        series("DERIVN(TIME^2, 1)", 2.0, 0.5),
+        vec![0.0, 0.5, 1.5, 2.5, 3.5]
+    );
+    assert_eq!(
+        series("DERIVN(TIME^2, 2)", 2.0, 0.5),
+        vec![0.0, 0.0, 2.0, 2.0, 2.0]
+    );
+}
+
+#[test]
+fn derivn_holds_through_rk_stages() {
+    // Under RK4 the once-per-step DERIVN sees only step-start values, so it matches Euler's.
+    let text = "settings stop = 2, dt = 0.5\ninit X = 0\nflow X = +dt*1\naux D = DERIVN(X*X, 1)";
+    let rk4 = RunRequest {
+        settings: SettingsOverride {
+            method: Some(Method::Rk4),
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let euler = column(&run(text), "D");
+    assert_eq!(euler, vec![0.0, 0.5, 1.5, 2.5, 3.5]);
+    for (r, e) in column(&run_with(text, &rk4), "D").iter().zip(&euler) {
+        assert!(close(*r, *e, 1e-14, 1e-14), "{r} vs {e}");
+    }
+}

@@ -1,0 +1,14 @@
+//! Integration tests: golden outputs, an independent reference, analytic solutions, builtins,
+//! the failure suites (parse, build, run) and the command line.
+
+mod analytic;
+mod builtins;
+mod cli;
+mod failures;
+mod golden;
+mod reference;
+mod support;
+
+#[path = "../../benches/reference/ship.rs"]
+#[allow(dead_code)]
+mod ship_reference;

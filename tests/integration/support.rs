@@ -1,0 +1,66 @@
+//! Shared helpers: compiling inline listings, running them, and golden files.
+
+use std::path::{Path, PathBuf};
+use stockflow::output::Table;
+use stockflow::report::Source;
+use stockflow::{RunRequest, Session};
+
+/// The environment switch that rewrites golden files from the current output.
+pub const BLESS: &str = "STOCKFLOW_BLESS";
+pub const REGENERATE: &str = "STOCKFLOW_BLESS=1 cargo test --test integration";
+
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+pub fn session(text: &str) -> Session {
+    match Session::compile(Source::new("test.lst", text)) {
+        Ok(s) => s,
+        Err(f) => panic!("listing does not build:\n{}", f.render()),
+    }
+}
+
+pub fn run_with(text: &str, request: &RunRequest) -> Table {
+    let s = session(text);
+    s.table(request)
+        .unwrap_or_else(|f| panic!("run failed:\n{}", f.render(&s.source)))
+}
+
+pub fn run(text: &str) -> Table {
+    run_with(text, &RunRequest::default())
+}
+
+pub fn column(table: &Table, name: &str) -> Vec<f64> {
+    table
+        .column(name)
+        .unwrap_or_else(|| panic!("no column {name} in {:?}", table.columns))
+}
+
+/// True when `a` and `b` agree to `rel` relative or `abs` absolute.
+pub fn close(a: f64, b: f64, rel: f64, abs: f64) -> bool {
+    let diff = (a - b).abs();
+    diff <= abs || diff <= rel * a.abs().max(b.abs())
+}
+
+pub fn blessing() -> bool {
+    std::env::var_os(BLESS).is_some()
+}
+
+/// Compares `actual` with a golden text file (whose first line names the regenerate command),
+/// or rewrites it when blessing.
+pub fn golden_text(path: &Path, actual: &str) {
+    let header = format!("# regenerate: {REGENERATE}\n");
+    if blessing() {
+        std::fs::write(path, format!("{header}{actual}")).unwrap();
+        return;
+    }
+    let expected = std::fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("{}: {e}; run `{REGENERATE}`", path.display()));
+    let expected = expected.strip_prefix(&header).unwrap_or(&expected);
+    assert_eq!(
+        actual,
+        expected,
+        "{} differs; if the change is intended run `{REGENERATE}`",
+        path.display()
+    );
+}
