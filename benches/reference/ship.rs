@@ -96,6 +96,8 @@ pub fn simulate(dt: f64, stop: f64, stride: u64, mut row: impl FnMut(f64, &[f64;
         } else {
             0.0
         };
+        // The paper writes 6.28, not 2*pi; the model must keep its numbers.
+        #[allow(clippy::approx_constant)]
         let wave = if t >= 80.0 {
             0.05 * (6.28 * t / 2.0).sin()
         } else {
