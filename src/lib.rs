@@ -28,8 +28,10 @@ pub enum Failure {
     Model(Vec<Diagnostic>),
     /// The run stopped on a bad value (exit 1).
     Run(Box<Diagnostic>),
-    /// The settings describe no run, or output could not be written (exit 1).
+    /// The settings describe no run, or the listing cannot be read (exit 1).
     Other(String),
+    /// Output could not be written (exit 1).
+    Output(std::io::Error),
     /// The command line asked for something the model does not have (exit 2).
     Usage(String),
 }
@@ -48,6 +50,7 @@ impl Failure {
             Failure::Model(ds) => source.render_all(ds),
             Failure::Run(d) => source.render(d),
             Failure::Other(m) | Failure::Usage(m) => format!("error: {m}\n"),
+            Failure::Output(e) => format!("error: cannot write output: {e}\n"),
         }
     }
 }
@@ -190,7 +193,7 @@ impl Session {
 
     fn run_failure(&self, e: RunError) -> Failure {
         match e {
-            RunError::Output(e) => Failure::Other(format!("cannot write output: {e}")),
+            RunError::Output(e) => Failure::Output(e),
             RunError::NotFinite {
                 var,
                 what,

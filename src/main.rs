@@ -138,7 +138,7 @@ fn run(args: RunArgs) -> Outcome {
         vars: args.vars,
     };
     let fail = |f: Failure| Failed::new(session.source.clone(), f);
-    let io_fail = |e: io::Error| fail(Failure::Other(format!("cannot write output: {e}")));
+    let io_fail = |e: io::Error| fail(Failure::Output(e));
     match &args.output {
         Some(path) => {
             let file = AtomicFile::create(path).map_err(io_fail)?;
@@ -154,7 +154,7 @@ fn run(args: RunArgs) -> Outcome {
             let mut sink = CsvSink::new(stdout);
             match session.run(&request, &mut sink) {
                 // A closed pipe (`| head`) is the reader's choice, not an error.
-                Err(Failure::Other(m)) if m.contains("Broken pipe") => Ok(()),
+                Err(Failure::Output(e)) if e.kind() == io::ErrorKind::BrokenPipe => Ok(()),
                 other => other.map_err(fail),
             }
         }

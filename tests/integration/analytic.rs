@@ -115,3 +115,16 @@ fn set_overrides_consts_and_initial_values() {
     let x = column(&run_with(DECAY, &request), "X");
     assert!(x.iter().all(|&v| v == 4.0));
 }
+
+#[test]
+fn flows_accept_every_spelling_of_a_dt_term() {
+    // rate = IN + IN/2 - 3 + 1 = 1 with IN = 2: every step adds dt.
+    let text = "
+settings stop = 1, dt = 0.25
+init X = 0
+flow X = +IN*dt + dt*IN/2
+    - dt*3 + (DT*1)
+aux IN = 1.5 + 0.5
+";
+    assert_eq!(column(&run(text), "X"), vec![0.0, 0.25, 0.5, 0.75, 1.0]);
+}
