@@ -75,12 +75,21 @@ fn saturate(x: f64, limit: f64) -> f64 {
 /// and the 30 columns.
 pub fn simulate(dt: f64, stop: f64, stride: u64, mut row: impl FnMut(f64, &[f64; 30])) {
     let steps = (stop / dt).round() as u64;
+    // stockflow's documented time grid (docs/simulation.md): n/m when 1/dt is a whole number m.
+    let per_unit = (1.0 / dt).round();
+    let time = |n: u64| {
+        if ((1.0 / dt) - per_unit).abs() <= 1e-9 * per_unit {
+            n as f64 / per_unit
+        } else {
+            n as f64 * dt
+        }
+    };
     let step = |h: f64, t0: f64, t: f64| if t + dt / 2.0 > t0 { h } else { 0.0 };
     let (mut alfa11, mut beta, mut omega, mut psi, mut te11, mut u31, mut u33) =
         (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
     let mut previous_u30 = 0.0;
     for n in 0..=steps {
-        let t = n as f64 * dt;
+        let t = time(n);
         let alfa12 = 3.0 * saturate(alfa11, ALFA11MAX);
         let te12 = saturate(te11, TE11MAX);
         let psi10 = PSIZ - psi;

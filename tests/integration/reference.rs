@@ -13,7 +13,6 @@ fn ship_autopilot_agrees_with_hand_written_rust() {
     ship_reference::simulate(0.01, 200.0, 100, |t, values| rows.push((t, *values)));
     assert_eq!(rows.len(), table.rows.len());
     let mut moved = 0;
-    let mut worst = 0.0_f64;
     for ((t, expected), (time, got)) in rows.iter().zip(table.times.iter().zip(&table.rows)) {
         assert!(close(*t, *time, 1e-12, 1e-12), "time {t} vs {time}");
         for (c, (e, g)) in expected.iter().zip(got).enumerate() {
@@ -23,12 +22,8 @@ fn ship_autopilot_agrees_with_hand_written_rust() {
                 table.columns[c]
             );
             moved += usize::from(*e != 0.0);
-            if e.abs().max(g.abs()) > 1e-12 {
-                worst = worst.max((e - g).abs() / e.abs().max(g.abs()));
-            }
         }
     }
     // The comparison means something only if the model actually moves.
     assert!(moved > 3000, "only {moved} nonzero values");
-    eprintln!("largest relative difference from the reference: {worst:e}");
 }
