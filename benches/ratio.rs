@@ -55,6 +55,8 @@ struct Measured {
     stdout: Vec<u8>,
 }
 
+// The child is reaped by wait4 below, which also reports its peak memory.
+#[allow(clippy::zombie_processes)]
 fn measure(command: &mut Command) -> Measured {
     let started = Instant::now();
     let child = command
