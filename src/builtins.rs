@@ -133,34 +133,6 @@ impl Builtin {
             _ => Timing::Pure,
         }
     }
-
-    /// Applies a one-argument function.
-    pub fn apply1(self, x: f64) -> f64 {
-        match self {
-            Builtin::Abs => x.abs(),
-            Builtin::Sign => sign(x),
-            Builtin::Sin => x.sin(),
-            Builtin::Cos => x.cos(),
-            Builtin::Tan => x.tan(),
-            Builtin::Exp => x.exp(),
-            Builtin::Ln => x.ln(),
-            Builtin::Log10 => x.log10(),
-            Builtin::Sqrt => x.sqrt(),
-            Builtin::Int => x.floor(),
-            Builtin::Round => x.round(),
-            other => unreachable!("{} is not a one-argument function", other.name()),
-        }
-    }
-
-    /// Applies a pure two-argument function (MIN and MAX fold pairwise).
-    pub fn apply2(self, a: f64, b: f64) -> f64 {
-        match self {
-            Builtin::Min => a.min(b),
-            Builtin::Max => a.max(b),
-            Builtin::Mod => modulo(a, b),
-            other => unreachable!("{} is not a two-argument function", other.name()),
-        }
-    }
 }
 
 /// -1, 0 or 1; SIGN(0) = 0 (unlike `f64::signum`).
@@ -225,14 +197,10 @@ mod tests {
     }
 
     #[test]
-    fn int_mod_round() {
-        assert_eq!(Builtin::Int.apply1(-2.5), -3.0);
-        assert_eq!(Builtin::Int.apply1(2.5), 2.0);
+    fn modulo_takes_the_sign_of_the_divisor() {
         assert_eq!(modulo(7.0, 3.0), 1.0);
         assert_eq!(modulo(-7.0, 3.0), 2.0);
         assert_eq!(modulo(7.0, -3.0), -2.0);
-        assert_eq!(Builtin::Round.apply1(2.5), 3.0);
-        assert_eq!(Builtin::Round.apply1(-2.5), -3.0);
     }
 
     #[test]

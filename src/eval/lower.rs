@@ -2,10 +2,11 @@
 
 use super::walk::eval;
 use super::*;
-use crate::builtins::{Builtin, Timing};
+use crate::builtins::Builtin;
 use crate::diagnostic::Diagnostic;
 use crate::model::{Expr, Model, Ref, Reserved, VarKind};
 use crate::syntax::ast::{BinaryOp, UnaryOp};
+use std::collections::HashMap;
 
 /// The run's fixed numbers, known before lowering so they fold into constants.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -20,7 +21,7 @@ pub struct Fixed {
 pub struct Lowered {
     pub nodes: Vec<Node>,
     pub layout: Layout,
-    /// Slot values before the run: TIME, DT, STARTTIME, STOPTIME and the consts filled in.
+    /// Slot values before the run: DT, STARTTIME, STOPTIME, the consts and the literal pool.
     pub initial: Vec<f64>,
     /// Computes the initial values of the levels (and what they need).
     pub init_ops: Vec<Op>,
@@ -29,7 +30,7 @@ pub struct Lowered {
     /// The same without the once-per-step hidden states, for later integrator stages.
     pub stage_ops: Vec<Op>,
     /// One rate per level, in slot order, with the level's variable.
-    pub rates: Vec<(NodeId, VarId)>,
+    pub rates: Vec<(Arg, VarId)>,
     /// Total length of DERIVN's remembered differences.
     pub history_len: usize,
 }
@@ -41,17 +42,20 @@ pub fn lower(
     overrides: &[(VarId, f64)],
 ) -> Result<Lowered, Diagnostic> {
     let layout = layout(model);
+    let hidden_base = layout.len - model.hidden.len();
     let mut lowerer = Lowerer {
         model,
         nodes: Vec::new(),
-        known: vec![None; layout.len],
-        layout: &layout,
-        hidden_base: layout.len - model.hidden.len(),
-        history: Vec::new(),
+        values: vec![0.0; layout.len],
+        constant: vec![false; layout.len],
+        pool: HashMap::new(),
+        var_slot: &layout.var_slot,
+        hidden_base,
+        history: history_offsets(model),
     };
-    lowerer.known[DT_SLOT as usize] = Some(fixed.dt);
-    lowerer.known[START_SLOT as usize] = Some(fixed.start);
-    lowerer.known[STOP_SLOT as usize] = Some(fixed.stop);
+    lowerer.fix(DT_SLOT, fixed.dt);
+    lowerer.fix(START_SLOT, fixed.start);
+    lowerer.fix(STOP_SLOT, fixed.stop);
     let override_of = |v: VarId| {
         overrides
             .iter()
@@ -60,30 +64,27 @@ pub fn lower(
             .map(|&(_, x)| x)
     };
     for &c in &model.const_order {
+        let var = &model.vars[c];
         let value = match override_of(c) {
             Some(x) => x,
-            None => lowerer.constant(&model.vars[c].expr),
+            None => lowerer.constant(&var.expr),
         };
         if !value.is_finite() {
             return Err(Diagnostic::error(
-                model.vars[c].span,
-                format!("const `{}` evaluates to {value}", model.vars[c].name),
+                var.span,
+                format!("const `{}` evaluates to {value}", var.name),
                 "expected a finite number",
             ));
         }
-        lowerer.known[layout.var_slot[c] as usize] = Some(value);
+        lowerer.fix(layout.var_slot[c], value);
     }
-    lowerer.history = history_offsets(model);
     let init_ops = model
         .init_order
         .iter()
-        .map(|&r| match r {
-            Ref::Var(v) if model.vars[v].kind == VarKind::Level => {
-                let node = match override_of(v) {
-                    Some(x) => lowerer.push(Node::Const(x)),
-                    None => lowerer.expr(&model.vars[v].expr),
-                };
-                lowerer.eval_op(v, node)
+        .map(|&r| match (r, override_of_level(model, r, &override_of)) {
+            (Ref::Var(v), Some(x)) => {
+                let arg = lowerer.literal(x);
+                lowerer.eval_op(v, arg)
             }
             _ => lowerer.op(r),
         })
@@ -101,17 +102,16 @@ pub fn lower(
             (lowerer.expr(&rate), v)
         })
         .collect();
-    let initial = lowerer.known.iter().map(|k| k.unwrap_or(0.0)).collect();
     let history_len = lowerer
         .history
         .iter()
         .flatten()
         .map(|&(_, n)| n)
         .sum::<u32>() as usize;
-    let nodes = lowerer.nodes;
+    let Lowerer { nodes, values, .. } = lowerer;
     Ok(Lowered {
         nodes,
-        initial,
+        initial: values,
         init_ops,
         step_ops,
         stage_ops,
@@ -119,6 +119,13 @@ pub fn lower(
         history_len,
         layout,
     })
+}
+
+fn override_of_level(model: &Model, r: Ref, of: &impl Fn(VarId) -> Option<f64>) -> Option<f64> {
+    match r {
+        Ref::Var(v) if model.vars[v].kind == VarKind::Level => of(v),
+        _ => None,
+    }
 }
 
 fn layout(model: &Model) -> Layout {
@@ -161,63 +168,74 @@ fn history_offsets(model: &Model) -> Vec<Option<(u32, u32)>> {
 struct Lowerer<'a> {
     model: &'a Model,
     nodes: Vec<Node>,
-    /// Slots whose value is fixed before the run, folded wherever they are read.
-    known: Vec<Option<f64>>,
-    layout: &'a Layout,
+    /// Slot values known before the run (the rest are 0 until computed).
+    values: Vec<f64>,
+    /// Which slots hold a value fixed for the whole run; operations on them fold.
+    constant: Vec<bool>,
+    /// Literal constants by bit pattern, each in one slot.
+    pool: HashMap<u64, Slot>,
+    var_slot: &'a [Slot],
     hidden_base: usize,
     history: Vec<Option<(u32, u32)>>,
 }
 
 impl Lowerer<'_> {
-    fn push(&mut self, node: Node) -> NodeId {
-        self.nodes.push(node);
-        (self.nodes.len() - 1) as NodeId
+    fn fix(&mut self, slot: Slot, value: f64) {
+        self.values[slot as usize] = value;
+        self.constant[slot as usize] = true;
     }
 
-    fn constant_node(&self, id: NodeId) -> Option<f64> {
-        match self.nodes[id as usize] {
-            Node::Const(c) => Some(c),
-            _ => None,
+    /// The slot holding the literal `x`, shared by every use of the same number.
+    fn literal(&mut self, x: f64) -> Arg {
+        let next = self.values.len() as Slot;
+        let slot = *self.pool.entry(x.to_bits()).or_insert(next);
+        if slot == next {
+            self.values.push(x);
+            self.constant.push(true);
         }
+        Arg::slot(slot)
+    }
+
+    fn constant_value(&self, a: Arg) -> Option<f64> {
+        let slot = a.as_slot()? as usize;
+        self.constant[slot].then(|| self.values[slot])
     }
 
     /// Evaluates a const-only expression, leaving nothing behind in the arena.
     fn constant(&mut self, e: &Expr) -> f64 {
         let mark = self.nodes.len();
-        let id = self.expr(e);
+        let arg = self.expr(e);
         let value = self
-            .constant_node(id)
+            .constant_value(arg)
             .expect("const equations are checked to use constants only");
         self.nodes.truncate(mark);
         value
     }
 
-    /// Pushes `node` built from `kids`; if every kid is a constant, folds the subtree
-    /// (which occupies the arena from `mark` on) into one constant.
-    fn fold(&mut self, mark: usize, node: Node, kids: &[NodeId]) -> NodeId {
-        let id = self.push(node);
-        if kids.iter().all(|&k| self.constant_node(k).is_some()) {
-            let value = eval(&self.nodes, id, &[]);
+    /// Adds `node`; if all its operands are constants, folds it (and the subtree that
+    /// occupies the arena from `mark` on) into a literal.
+    fn push(&mut self, mark: usize, node: Node) -> Arg {
+        if !node.reads_time() && node.args().all(|a| self.constant_value(a).is_some()) {
+            self.nodes.push(node);
+            let value = eval(
+                &self.nodes,
+                Arg::node((self.nodes.len() - 1) as NodeId),
+                &self.values,
+            );
             self.nodes.truncate(mark);
-            return self.push(Node::Const(value));
+            return self.literal(value);
         }
-        id
+        self.nodes.push(node);
+        Arg::node((self.nodes.len() - 1) as NodeId)
     }
 
-    fn slot(&mut self, slot: Slot) -> NodeId {
-        match self.known[slot as usize] {
-            Some(c) => self.push(Node::Const(c)),
-            None => self.push(Node::Slot(slot)),
-        }
-    }
-
-    fn expr(&mut self, e: &Expr) -> NodeId {
+    fn expr(&mut self, e: &Expr) -> Arg {
         let mark = self.nodes.len();
         match e {
-            Expr::Number(n) => self.push(Node::Const(*n)),
-            Expr::Var(v) => self.slot(self.layout.var_slot[*v]),
-            Expr::Hidden(h) => self.push(Node::Slot((self.hidden_base + h) as Slot)),
-            Expr::Reserved(r) => self.slot(match r {
+            Expr::Number(n) => self.literal(*n),
+            Expr::Var(v) => Arg::slot(self.var_slot[*v]),
+            Expr::Hidden(h) => Arg::slot((self.hidden_base + h) as Slot),
+            Expr::Reserved(r) => Arg::slot(match r {
                 Reserved::Time => TIME_SLOT,
                 Reserved::Dt => DT_SLOT,
                 Reserved::StartTime => START_SLOT,
@@ -231,68 +249,55 @@ impl Lowerer<'_> {
                 } else {
                     Node::Not(a)
                 };
-                self.fold(mark, node, &[a])
+                self.push(mark, node)
             }
             Expr::Binary(op, a, b) => {
                 let (a, b) = (self.expr(a), self.expr(b));
-                self.fold(mark, binary(*op, a, b), &[a, b])
+                self.push(mark, binary(*op, a, b))
             }
             Expr::Call(f, args) => self.call(mark, *f, args),
         }
     }
 
-    fn call(&mut self, mark: usize, f: Builtin, args: &[Expr]) -> NodeId {
-        match f {
-            Builtin::If => {
-                let c = self.expr(&args[0]);
-                if let Some(c) = self.constant_node(c) {
-                    // A branch never taken is not lowered at all.
-                    self.nodes.truncate(mark);
-                    return self.expr(&args[if c != 0.0 { 1 } else { 2 }]);
-                }
-                let (a, b) = (self.expr(&args[1]), self.expr(&args[2]));
-                self.push(Node::If(c, a, b))
+    fn call(&mut self, mark: usize, f: Builtin, args: &[Expr]) -> Arg {
+        if f == Builtin::If {
+            let c = self.expr(&args[0]);
+            if let Some(c) = self.constant_value(c) {
+                // A branch never taken is not lowered at all.
+                self.nodes.truncate(mark);
+                return self.expr(&args[if c != 0.0 { 1 } else { 2 }]);
             }
-            Builtin::Min | Builtin::Max | Builtin::Mod => {
-                let first = self.expr(&args[0]);
-                args[1..].iter().fold(first, |acc, arg| {
-                    let b = self.expr(arg);
-                    self.fold(mark, Node::Fn2(f, acc, b), &[acc, b])
-                })
-            }
-            Builtin::Step | Builtin::Ramp => {
-                let (a, b) = (self.expr(&args[0]), self.expr(&args[1]));
-                self.push(if f == Builtin::Step {
-                    Node::Step(a, b)
-                } else {
-                    Node::Ramp(a, b)
-                })
-            }
-            _ => {
-                debug_assert_eq!(f.timing(), Timing::Pure);
-                let a = self.expr(&args[0]);
-                self.fold(mark, Node::Fn1(f, a), &[a])
-            }
+            let (a, b) = (self.expr(&args[1]), self.expr(&args[2]));
+            return self.push(mark, Node::If(c, a, b));
         }
+        let first = self.expr(&args[0]);
+        if let Some(unary) = unary(f) {
+            return self.push(mark, unary(first));
+        }
+        // MIN and MAX fold pairwise from the left: MIN(a, b, c) = MIN(MIN(a, b), c).
+        args[1..].iter().fold(first, |acc, arg| {
+            let b = self.expr(arg);
+            self.push(mark, binary_builtin(f, acc, b))
+        })
     }
 
-    fn eval_op(&self, var: VarId, node: NodeId) -> Op {
+    fn eval_op(&self, var: VarId, arg: Arg) -> Op {
         Op {
-            target: self.layout.var_slot[var],
+            target: self.var_slot[var],
             var,
-            kind: OpKind::Eval(node),
+            kind: OpKind::Eval(arg),
         }
     }
 
     fn op(&mut self, r: Ref) -> Op {
         match r {
             Ref::Var(v) => {
-                let node = self.expr(&self.model.vars[v].expr);
-                self.eval_op(v, node)
+                let arg = self.expr(&self.model.vars[v].expr);
+                self.eval_op(v, arg)
             }
             Ref::Hidden(h) => {
                 let hidden = &self.model.hidden[h];
-                let args: Vec<NodeId> = hidden.args.iter().map(|a| self.expr(a)).collect();
+                let args: Vec<Arg> = hidden.args.iter().map(|a| self.expr(a)).collect();
                 let kind = match self.history[h] {
                     Some((history, order)) => OpKind::Derivn {
                         arg: args[0],
@@ -315,7 +320,35 @@ impl Lowerer<'_> {
     }
 }
 
-fn binary(op: BinaryOp, a: NodeId, b: NodeId) -> Node {
+fn unary(f: Builtin) -> Option<fn(Arg) -> Node> {
+    Some(match f {
+        Builtin::Abs => Node::Abs,
+        Builtin::Sign => Node::Sign,
+        Builtin::Sin => Node::Sin,
+        Builtin::Cos => Node::Cos,
+        Builtin::Tan => Node::Tan,
+        Builtin::Exp => Node::Exp,
+        Builtin::Ln => Node::Ln,
+        Builtin::Log10 => Node::Log10,
+        Builtin::Sqrt => Node::Sqrt,
+        Builtin::Int => Node::Int,
+        Builtin::Round => Node::Round,
+        _ => return None,
+    })
+}
+
+fn binary_builtin(f: Builtin, a: Arg, b: Arg) -> Node {
+    match f {
+        Builtin::Min => Node::Min(a, b),
+        Builtin::Max => Node::Max(a, b),
+        Builtin::Mod => Node::Mod(a, b),
+        Builtin::Step => Node::Step(a, b),
+        Builtin::Ramp => Node::Ramp(a, b),
+        other => unreachable!("{} is lowered elsewhere", other.name()),
+    }
+}
+
+fn binary(op: BinaryOp, a: Arg, b: Arg) -> Node {
     match op {
         BinaryOp::Add => Node::Add(a, b),
         BinaryOp::Sub => Node::Sub(a, b),

@@ -5,39 +5,124 @@ pub mod walk;
 
 pub use lower::{Lowered, lower};
 
-use crate::builtins::Builtin;
 use crate::model::VarId;
 
 pub type NodeId = u32;
 pub type Slot = u32;
 
-/// A node of a lowered expression; children are indices into `Program::nodes`.
+/// An operand: a slot of the value vector (constants are slots too, filled before the run)
+/// or an interior node. Leaves are a single load, so the walker recurses only into
+/// operations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Arg(u32);
+
+impl Arg {
+    const NODE: u32 = 1 << 31;
+
+    pub fn slot(slot: Slot) -> Arg {
+        debug_assert!(slot < Arg::NODE);
+        Arg(slot)
+    }
+
+    pub fn node(id: NodeId) -> Arg {
+        debug_assert!(id < Arg::NODE);
+        Arg(id | Arg::NODE)
+    }
+
+    pub fn as_slot(self) -> Option<Slot> {
+        (self.0 & Arg::NODE == 0).then_some(self.0)
+    }
+
+    #[inline(always)]
+    pub fn raw(self) -> u32 {
+        self.0
+    }
+
+    #[inline(always)]
+    pub fn is_node(self) -> bool {
+        self.0 & Arg::NODE != 0
+    }
+
+    #[inline(always)]
+    pub fn index(self) -> usize {
+        (self.0 & !Arg::NODE) as usize
+    }
+}
+
+/// An operation of a lowered expression. The builtins are flattened into variants so that
+/// evaluating one is a single dispatch.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Node {
-    Const(f64),
-    Slot(Slot),
-    Neg(NodeId),
-    Not(NodeId),
-    Add(NodeId, NodeId),
-    Sub(NodeId, NodeId),
-    Mul(NodeId, NodeId),
-    Div(NodeId, NodeId),
-    Pow(NodeId, NodeId),
-    Eq(NodeId, NodeId),
-    Ne(NodeId, NodeId),
-    Lt(NodeId, NodeId),
-    Le(NodeId, NodeId),
-    Gt(NodeId, NodeId),
-    Ge(NodeId, NodeId),
-    And(NodeId, NodeId),
-    Or(NodeId, NodeId),
-    If(NodeId, NodeId, NodeId),
-    Fn1(Builtin, NodeId),
-    Fn2(Builtin, NodeId, NodeId),
-    /// STEP(height, t0), reading TIME.
-    Step(NodeId, NodeId),
+    Neg(Arg),
+    Not(Arg),
+    Add(Arg, Arg),
+    Sub(Arg, Arg),
+    Mul(Arg, Arg),
+    Div(Arg, Arg),
+    Pow(Arg, Arg),
+    Eq(Arg, Arg),
+    Ne(Arg, Arg),
+    Lt(Arg, Arg),
+    Le(Arg, Arg),
+    Gt(Arg, Arg),
+    Ge(Arg, Arg),
+    And(Arg, Arg),
+    Or(Arg, Arg),
+    If(Arg, Arg, Arg),
+    Abs(Arg),
+    Sign(Arg),
+    Sin(Arg),
+    Cos(Arg),
+    Tan(Arg),
+    Exp(Arg),
+    Ln(Arg),
+    Log10(Arg),
+    Sqrt(Arg),
+    Int(Arg),
+    Round(Arg),
+    Min(Arg, Arg),
+    Max(Arg, Arg),
+    Mod(Arg, Arg),
+    /// STEP(height, t0), reading TIME and DT.
+    Step(Arg, Arg),
     /// RAMP(slope, t0), reading TIME.
-    Ramp(NodeId, NodeId),
+    Ramp(Arg, Arg),
+}
+
+impl Node {
+    /// Operands, for folding and checks.
+    pub fn args(&self) -> impl Iterator<Item = Arg> {
+        use Node::*;
+        let (a, b, c) = match *self {
+            Neg(a) | Not(a) | Abs(a) | Sign(a) | Sin(a) | Cos(a) | Tan(a) | Exp(a) | Ln(a)
+            | Log10(a) | Sqrt(a) | Int(a) | Round(a) => (Some(a), None, None),
+            Add(a, b)
+            | Sub(a, b)
+            | Mul(a, b)
+            | Div(a, b)
+            | Pow(a, b)
+            | Eq(a, b)
+            | Ne(a, b)
+            | Lt(a, b)
+            | Le(a, b)
+            | Gt(a, b)
+            | Ge(a, b)
+            | And(a, b)
+            | Or(a, b)
+            | Min(a, b)
+            | Max(a, b)
+            | Mod(a, b)
+            | Step(a, b)
+            | Ramp(a, b) => (Some(a), Some(b), None),
+            If(a, b, c) => (Some(a), Some(b), Some(c)),
+        };
+        [a, b, c].into_iter().flatten()
+    }
+
+    /// Whether the value depends on TIME even with constant operands.
+    pub fn reads_time(&self) -> bool {
+        matches!(self, Node::Step(..) | Node::Ramp(..))
+    }
 }
 
 /// One assignment of the step program.
@@ -51,15 +136,15 @@ pub struct Op {
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum OpKind {
-    Eval(NodeId),
+    Eval(Arg),
     Pulse {
-        volume: NodeId,
-        first: NodeId,
-        interval: NodeId,
+        volume: Arg,
+        first: Arg,
+        interval: Arg,
     },
     /// `history` is the offset of this call's `order` remembered differences.
     Derivn {
-        arg: NodeId,
+        arg: Arg,
         order: u32,
         history: u32,
     },
@@ -74,7 +159,8 @@ impl OpKind {
 /// Where each kind of value lives in the slot vector.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Layout {
-    /// Slot 0 is TIME; then DT, STARTTIME, STOPTIME, the consts, levels, auxiliaries, hidden.
+    /// Slot 0 is TIME; then DT, STARTTIME, STOPTIME, the consts, levels, auxiliaries, hidden
+    /// states, and last the pool of literal constants.
     pub var_slot: Vec<Slot>,
     pub first_level: usize,
     pub level_count: usize,

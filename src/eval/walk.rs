@@ -1,19 +1,26 @@
-//! The tree walker: evaluates a lowered node against the slot vector.
+//! The tree walker: evaluates a lowered expression against the slot vector.
 
-use super::{DT_SLOT, Node, NodeId, TIME_SLOT};
+use super::{Arg, DT_SLOT, Node, NodeId, TIME_SLOT};
 use crate::builtins;
 
 fn truth(b: bool) -> f64 {
     if b { 1.0 } else { 0.0 }
 }
 
-/// Evaluates node `id`. `nodes` and `values` come from the same lowering, so every index is
+/// Evaluates an operand. `nodes` and `values` come from the same lowering, so every index is
 /// in range by construction.
-pub fn eval(nodes: &[Node], id: NodeId, values: &[f64]) -> f64 {
-    let e = |id| eval(nodes, id, values);
+#[inline(always)]
+pub fn eval(nodes: &[Node], a: Arg, values: &[f64]) -> f64 {
+    if a.is_node() {
+        node(nodes, a.index() as NodeId, values)
+    } else {
+        values[a.index()]
+    }
+}
+
+fn node(nodes: &[Node], id: NodeId, values: &[f64]) -> f64 {
+    let e = |a| eval(nodes, a, values);
     match nodes[id as usize] {
-        Node::Const(c) => c,
-        Node::Slot(s) => values[s as usize],
         Node::Neg(a) => -e(a),
         Node::Not(a) => truth(e(a) == 0.0),
         Node::Add(a, b) => e(a) + e(b),
@@ -36,8 +43,20 @@ pub fn eval(nodes: &[Node], id: NodeId, values: &[f64]) -> f64 {
                 e(b)
             }
         }
-        Node::Fn1(f, a) => f.apply1(e(a)),
-        Node::Fn2(f, a, b) => f.apply2(e(a), e(b)),
+        Node::Abs(a) => e(a).abs(),
+        Node::Sign(a) => builtins::sign(e(a)),
+        Node::Sin(a) => e(a).sin(),
+        Node::Cos(a) => e(a).cos(),
+        Node::Tan(a) => e(a).tan(),
+        Node::Exp(a) => e(a).exp(),
+        Node::Ln(a) => e(a).ln(),
+        Node::Log10(a) => e(a).log10(),
+        Node::Sqrt(a) => e(a).sqrt(),
+        Node::Int(a) => e(a).floor(),
+        Node::Round(a) => e(a).round(),
+        Node::Min(a, b) => e(a).min(e(b)),
+        Node::Max(a, b) => e(a).max(e(b)),
+        Node::Mod(a, b) => builtins::modulo(e(a), e(b)),
         Node::Step(h, t0) => builtins::step(
             e(h),
             e(t0),
