@@ -1,6 +1,6 @@
 //! Lowers a model to nodes over slots: consts and run settings folded in, ops in order.
 
-use super::walk::eval;
+use super::compile::compile;
 use super::*;
 use crate::builtins::Builtin;
 use crate::diagnostic::Diagnostic;
@@ -217,11 +217,8 @@ impl Lowerer<'_> {
     fn push(&mut self, mark: usize, node: Node) -> Arg {
         if !node.reads_time() && node.args().all(|a| self.constant_value(a).is_some()) {
             self.nodes.push(node);
-            let value = eval(
-                &self.nodes,
-                Arg::node((self.nodes.len() - 1) as NodeId),
-                &self.values,
-            );
+            let folded = Arg::node((self.nodes.len() - 1) as NodeId);
+            let value = compile(&self.nodes, folded).eval(&self.values);
             self.nodes.truncate(mark);
             return self.literal(value);
         }

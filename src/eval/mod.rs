@@ -1,7 +1,8 @@
-//! Lowered expressions over slot indices, and the tree walker that evaluates them.
+//! Lowered expressions over slot indices, and their compilation into the closure tree the
+//! step loop walks.
 
+pub mod compile;
 pub mod lower;
-pub mod walk;
 
 pub use lower::{Lowered, lower};
 

@@ -1,7 +1,6 @@
 //! The integration methods: Euler, Heun (RK2) and classic RK4, over the level slots.
 
-use super::run::{Phase, Quantity, RunError, Simulation};
-use crate::eval::walk::eval;
+use super::run::{Ops, Phase, Quantity, RunError, Simulation};
 use crate::model::Method;
 
 /// Scratch vectors for the stages, allocated once per run.
@@ -23,8 +22,7 @@ impl Simulation<'_> {
     /// Advances the levels from step `n` to `n + 1`; the auxiliaries of step `n` are current.
     pub(super) fn advance(&mut self, n: u64) -> Result<(), RunError> {
         let dt = self.grid.dt;
-        let levels = self.program.layout.first_level
-            ..self.program.layout.first_level + self.program.layout.level_count;
+        let levels = self.program.first_level..self.program.first_level + self.program.level_count;
         self.rates(0)?;
         match self.method {
             Method::Euler => self.combine(&[(0, dt)], levels.clone(), false),
@@ -55,11 +53,11 @@ impl Simulation<'_> {
     /// Sets the levels to `start + Σ w·k`, evaluates the auxiliaries at step time `n` and
     /// stores the rates in `k[into]`.
     fn stage(&mut self, n: f64, weights: &[(usize, f64)], into: usize) -> Result<(), RunError> {
-        let first = self.program.layout.first_level;
-        let levels = first..first + self.program.layout.level_count;
+        let first = self.program.first_level;
+        let levels = first..first + self.program.level_count;
         self.combine(weights, levels, true);
         self.set_time(n);
-        self.run_ops(&self.program.stage_ops, Phase::Stage)?;
+        self.run_ops(Ops::Stage, Phase::Stage)?;
         self.rates(into)
     }
 
@@ -83,9 +81,8 @@ impl Simulation<'_> {
     }
 
     fn rates(&mut self, into: usize) -> Result<(), RunError> {
-        let nodes = &self.program.nodes;
-        for (i, &(node, var)) in self.program.rates.iter().enumerate() {
-            let rate = eval(nodes, node, &self.values);
+        for (i, (code, var)) in self.program.rates.iter().enumerate() {
+            let (rate, var) = (code.eval(&self.values), *var);
             if !rate.is_finite() {
                 return Err(self.not_finite(var, Quantity::Rate, rate));
             }

@@ -3,8 +3,8 @@
 use super::integrate::Stages;
 use super::settings::{RunSettings, TimeGrid};
 use crate::builtins;
-use crate::eval::walk::eval;
-use crate::eval::{Lowered, Op, OpKind, Slot, TIME_SLOT};
+use crate::eval::compile::{Code, CompiledKind, CompiledOp, compile, compile_op};
+use crate::eval::{Lowered, Op, Slot, TIME_SLOT};
 use crate::model::{Method, VarId};
 use crate::output::Sink;
 use std::io;
@@ -39,6 +39,14 @@ impl From<io::Error> for RunError {
     }
 }
 
+/// Which of the programs to run.
+#[derive(Clone, Copy)]
+pub(super) enum Ops {
+    Init,
+    Step,
+    Stage,
+}
+
 /// Where in the step an op runs, which decides what once-per-step states do.
 #[derive(Clone, Copy)]
 pub(super) enum Phase {
@@ -50,8 +58,41 @@ pub(super) enum Phase {
     Stage,
 }
 
+/// A lowered program compiled for running.
+pub(super) struct Program {
+    init: Vec<CompiledOp>,
+    step: Vec<CompiledOp>,
+    pub(super) stage: Vec<CompiledOp>,
+    pub(super) rates: Vec<(Code, VarId)>,
+    pub(super) first_level: usize,
+    pub(super) level_count: usize,
+}
+
+impl Program {
+    fn new(lowered: &Lowered) -> Program {
+        let ops = |ops: &[Op]| {
+            ops.iter()
+                .map(|op| compile_op(&lowered.nodes, op))
+                .collect()
+        };
+        Program {
+            init: ops(&lowered.init_ops),
+            step: ops(&lowered.step_ops),
+            stage: ops(&lowered.stage_ops),
+            rates: lowered
+                .rates
+                .iter()
+                .map(|&(rate, var)| (compile(&lowered.nodes, rate), var))
+                .collect(),
+            first_level: lowered.layout.first_level,
+            level_count: lowered.layout.level_count,
+        }
+    }
+}
+
 pub struct Simulation<'p> {
-    pub(super) program: &'p Lowered,
+    lowered: &'p Lowered,
+    pub(super) program: Program,
     pub(super) grid: TimeGrid,
     pub(super) method: Method,
     pub(super) values: Vec<f64>,
@@ -65,19 +106,20 @@ pub struct Simulation<'p> {
 impl<'p> Simulation<'p> {
     /// Prepares a run; `outputs` are the slots saved in each row, under `columns`.
     pub fn new(
-        program: &'p Lowered,
+        lowered: &'p Lowered,
         settings: &RunSettings,
         outputs: Vec<Slot>,
         columns: Vec<String>,
     ) -> Result<Self, String> {
         let grid = settings.grid()?;
-        let levels = program.layout.level_count;
+        let levels = lowered.layout.level_count;
         Ok(Simulation {
-            program,
+            lowered,
+            program: Program::new(lowered),
             grid,
             method: settings.method,
-            values: program.initial.clone(),
-            history: vec![0.0; program.history_len],
+            values: lowered.initial.clone(),
+            history: vec![0.0; lowered.history_len],
             stages: Stages::new(levels),
             row: vec![0.0; outputs.len()],
             outputs,
@@ -97,7 +139,7 @@ impl<'p> Simulation<'p> {
         let grid = self.grid;
         for n in 0..=grid.steps {
             self.set_time(n as f64);
-            self.run_ops(&self.program.step_ops, Phase::StepStart(n))?;
+            self.run_ops(Ops::Step, Phase::StepStart(n))?;
             if n % grid.save_stride == 0 {
                 self.emit(sink)?;
             }
@@ -111,10 +153,10 @@ impl<'p> Simulation<'p> {
     }
 
     fn initialize(&mut self) -> Result<(), RunError> {
-        self.values.copy_from_slice(&self.program.initial);
+        self.values.copy_from_slice(&self.lowered.initial);
         self.history.fill(0.0);
         self.set_time(0.0);
-        self.run_ops(&self.program.init_ops, Phase::Init)
+        self.run_ops(Ops::Init, Phase::Init)
     }
 
     pub(super) fn set_time(&mut self, n: f64) {
@@ -132,29 +174,34 @@ impl<'p> Simulation<'p> {
         sink.row(self.time(), &self.row)
     }
 
-    pub(super) fn run_ops(&mut self, ops: &[Op], phase: Phase) -> Result<(), RunError> {
-        let nodes = &self.program.nodes;
+    pub(super) fn run_ops(&mut self, which: Ops, phase: Phase) -> Result<(), RunError> {
+        let ops = match which {
+            Ops::Init => &self.program.init,
+            Ops::Step => &self.program.step,
+            Ops::Stage => &self.program.stage,
+        };
         for op in ops {
-            let value = match op.kind {
-                OpKind::Eval(node) => eval(nodes, node, &self.values),
-                OpKind::Pulse {
+            let values = &self.values;
+            let value = match &op.kind {
+                CompiledKind::Eval(code) => code.eval(values),
+                CompiledKind::Pulse {
                     volume,
                     first,
                     interval,
                 } => builtins::pulse(
-                    eval(nodes, volume, &self.values),
-                    eval(nodes, first, &self.values),
-                    eval(nodes, interval, &self.values),
-                    self.values[TIME_SLOT as usize],
+                    volume.eval(values),
+                    first.eval(values),
+                    interval.eval(values),
+                    values[TIME_SLOT as usize],
                     self.grid.dt,
                 ),
-                OpKind::Derivn {
+                CompiledKind::Derivn {
                     arg,
                     order,
                     history,
                 } => {
-                    let x = eval(nodes, arg, &self.values);
-                    let memory = &mut self.history[history as usize..][..order as usize];
+                    let x = arg.eval(values);
+                    let memory = &mut self.history[*history..][..*order];
                     match phase {
                         Phase::Init => 0.0,
                         Phase::StepStart(n) => backward_difference(x, memory, n, self.grid.dt),
@@ -165,7 +212,7 @@ impl<'p> Simulation<'p> {
             if !value.is_finite() {
                 return Err(self.not_finite(op.var, Quantity::Value, value));
             }
-            self.values[op.target as usize] = value;
+            self.values[op.target] = value;
         }
         Ok(())
     }

@@ -1,0 +1,177 @@
+//! Turns lowered nodes into the form the step loop runs: a tree of closures, one per node,
+//! each specialised on whether its operands are slots or nodes.
+//!
+//! Measured on the paper's model, this walks the tree twice as fast as a `match` over the
+//! node enum (docs/performance.md): each closure is a small function that needs only its own
+//! registers, and a slot operand is a plain load with no dispatch.
+
+use super::{Arg, DT_SLOT, Node, Op, OpKind, TIME_SLOT};
+use crate::builtins;
+use crate::model::VarId;
+
+type Closure = Box<dyn Fn(&[f64]) -> f64>;
+
+/// An executable expression.
+pub enum Code {
+    /// The expression is a single slot: no call at all.
+    Slot(usize),
+    Closure(Closure),
+}
+
+impl Code {
+    #[inline(always)]
+    pub fn eval(&self, values: &[f64]) -> f64 {
+        match self {
+            Code::Slot(s) => values[*s],
+            Code::Closure(f) => f(values),
+        }
+    }
+}
+
+/// An executable op of the step program.
+pub struct CompiledOp {
+    pub target: usize,
+    pub var: VarId,
+    pub kind: CompiledKind,
+}
+
+pub enum CompiledKind {
+    Eval(Code),
+    Pulse {
+        volume: Code,
+        first: Code,
+        interval: Code,
+    },
+    Derivn {
+        arg: Code,
+        order: usize,
+        history: usize,
+    },
+}
+
+pub fn compile_op(nodes: &[Node], op: &Op) -> CompiledOp {
+    let c = |a| compile(nodes, a);
+    let kind = match op.kind {
+        OpKind::Eval(a) => CompiledKind::Eval(c(a)),
+        OpKind::Pulse {
+            volume,
+            first,
+            interval,
+        } => CompiledKind::Pulse {
+            volume: c(volume),
+            first: c(first),
+            interval: c(interval),
+        },
+        OpKind::Derivn {
+            arg,
+            order,
+            history,
+        } => CompiledKind::Derivn {
+            arg: c(arg),
+            order: order as usize,
+            history: history as usize,
+        },
+    };
+    CompiledOp {
+        target: op.target as usize,
+        var: op.var,
+        kind,
+    }
+}
+
+pub fn compile(nodes: &[Node], a: Arg) -> Code {
+    match a.as_slot() {
+        Some(s) => Code::Slot(s as usize),
+        None => Code::Closure(closure(nodes, &nodes[a.index()])),
+    }
+}
+
+fn truth(b: bool) -> f64 {
+    if b { 1.0 } else { 0.0 }
+}
+
+/// A closure computing `node`. The semantics of every operation live here (and in
+/// `builtins` for the functions with rules of their own).
+fn closure(nodes: &[Node], node: &Node) -> Closure {
+    let c = |a| compile(nodes, a);
+    match *node {
+        Node::Neg(a) => unary(nodes, a, |x| -x),
+        Node::Not(a) => unary(nodes, a, |x| truth(x == 0.0)),
+        Node::Add(a, b) => binary(nodes, a, b, |x, y| x + y),
+        Node::Sub(a, b) => binary(nodes, a, b, |x, y| x - y),
+        Node::Mul(a, b) => binary(nodes, a, b, |x, y| x * y),
+        Node::Div(a, b) => binary(nodes, a, b, |x, y| x / y),
+        Node::Pow(a, b) => binary(nodes, a, b, f64::powf),
+        Node::Eq(a, b) => binary(nodes, a, b, |x, y| truth(x == y)),
+        Node::Ne(a, b) => binary(nodes, a, b, |x, y| truth(x != y)),
+        Node::Lt(a, b) => binary(nodes, a, b, |x, y| truth(x < y)),
+        Node::Le(a, b) => binary(nodes, a, b, |x, y| truth(x <= y)),
+        Node::Gt(a, b) => binary(nodes, a, b, |x, y| truth(x > y)),
+        Node::Ge(a, b) => binary(nodes, a, b, |x, y| truth(x >= y)),
+        Node::Min(a, b) => binary(nodes, a, b, f64::min),
+        Node::Max(a, b) => binary(nodes, a, b, f64::max),
+        Node::Mod(a, b) => binary(nodes, a, b, builtins::modulo),
+        // AND, OR and IF evaluate only what they need.
+        Node::And(a, b) => {
+            let (a, b) = (c(a), c(b));
+            Box::new(move |v| truth(a.eval(v) != 0.0 && b.eval(v) != 0.0))
+        }
+        Node::Or(a, b) => {
+            let (a, b) = (c(a), c(b));
+            Box::new(move |v| truth(a.eval(v) != 0.0 || b.eval(v) != 0.0))
+        }
+        Node::If(cond, a, b) => {
+            let (cond, a, b) = (c(cond), c(a), c(b));
+            Box::new(move |v| {
+                if cond.eval(v) != 0.0 {
+                    a.eval(v)
+                } else {
+                    b.eval(v)
+                }
+            })
+        }
+        Node::Abs(a) => unary(nodes, a, f64::abs),
+        Node::Sign(a) => unary(nodes, a, builtins::sign),
+        Node::Sin(a) => unary(nodes, a, f64::sin),
+        Node::Cos(a) => unary(nodes, a, f64::cos),
+        Node::Tan(a) => unary(nodes, a, f64::tan),
+        Node::Exp(a) => unary(nodes, a, f64::exp),
+        Node::Ln(a) => unary(nodes, a, f64::ln),
+        Node::Log10(a) => unary(nodes, a, f64::log10),
+        Node::Sqrt(a) => unary(nodes, a, f64::sqrt),
+        Node::Int(a) => unary(nodes, a, f64::floor),
+        Node::Round(a) => unary(nodes, a, f64::round),
+        Node::Step(h, t0) => {
+            let (h, t0) = (c(h), c(t0));
+            Box::new(move |v| {
+                builtins::step(
+                    h.eval(v),
+                    t0.eval(v),
+                    v[TIME_SLOT as usize],
+                    v[DT_SLOT as usize],
+                )
+            })
+        }
+        Node::Ramp(slope, t0) => {
+            let (slope, t0) = (c(slope), c(t0));
+            Box::new(move |v| builtins::ramp(slope.eval(v), t0.eval(v), v[TIME_SLOT as usize]))
+        }
+    }
+}
+
+fn unary(nodes: &[Node], a: Arg, op: impl Fn(f64) -> f64 + 'static) -> Closure {
+    match compile(nodes, a) {
+        Code::Slot(x) => Box::new(move |v| op(v[x])),
+        Code::Closure(f) => Box::new(move |v| op(f(v))),
+    }
+}
+
+/// One closure per operator and operand shape, so a slot operand costs a load, not a call.
+fn binary(nodes: &[Node], a: Arg, b: Arg, op: impl Fn(f64, f64) -> f64 + 'static) -> Closure {
+    match (compile(nodes, a), compile(nodes, b)) {
+        (Code::Slot(x), Code::Slot(y)) => Box::new(move |v| op(v[x], v[y])),
+        (Code::Slot(x), Code::Closure(g)) => Box::new(move |v| op(v[x], g(v))),
+        (Code::Closure(f), Code::Slot(y)) => Box::new(move |v| op(f(v), v[y])),
+        (Code::Closure(f), Code::Closure(g)) => Box::new(move |v| op(f(v), g(v))),
+    }
+}
