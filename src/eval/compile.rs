@@ -159,19 +159,88 @@ fn closure(nodes: &[Node], node: &Node) -> Closure {
     }
 }
 
-fn unary(nodes: &[Node], a: Arg, op: impl Fn(f64) -> f64 + 'static) -> Closure {
-    match compile(nodes, a) {
-        Code::Slot(x) => Box::new(move |v| op(v[x])),
-        Code::Closure(f) => Box::new(move |v| op(f(v))),
+/// How an operand is fetched: a load, a product of two loads (the ubiquitous `coefficient *
+/// variable`, fused so it costs no call), or a call.
+trait Fetch: 'static {
+    fn get(&self, v: &[f64]) -> f64;
+}
+
+struct Load(usize);
+struct Product(usize, usize);
+
+impl Fetch for Load {
+    #[inline(always)]
+    fn get(&self, v: &[f64]) -> f64 {
+        v[self.0]
     }
 }
 
-/// One closure per operator and operand shape, so a slot operand costs a load, not a call.
-fn binary(nodes: &[Node], a: Arg, b: Arg, op: impl Fn(f64, f64) -> f64 + 'static) -> Closure {
-    match (compile(nodes, a), compile(nodes, b)) {
-        (Code::Slot(x), Code::Slot(y)) => Box::new(move |v| op(v[x], v[y])),
-        (Code::Slot(x), Code::Closure(g)) => Box::new(move |v| op(v[x], g(v))),
-        (Code::Closure(f), Code::Slot(y)) => Box::new(move |v| op(f(v), v[y])),
-        (Code::Closure(f), Code::Closure(g)) => Box::new(move |v| op(f(v), g(v))),
+impl Fetch for Product {
+    #[inline(always)]
+    fn get(&self, v: &[f64]) -> f64 {
+        v[self.0] * v[self.1]
     }
+}
+
+impl Fetch for Closure {
+    #[inline(always)]
+    fn get(&self, v: &[f64]) -> f64 {
+        self(v)
+    }
+}
+
+/// Calls `then` with the operand `a` in its cheapest form; `then` is generic, so each form
+/// gets its own specialised closure.
+fn with_operand<R>(nodes: &[Node], a: Arg, then: impl Operand<R>) -> R {
+    if let Some(x) = a.as_slot() {
+        return then.apply(Load(x as usize));
+    }
+    match nodes[a.index()] {
+        Node::Mul(x, y) => match (x.as_slot(), y.as_slot()) {
+            (Some(x), Some(y)) => then.apply(Product(x as usize, y as usize)),
+            _ => then.apply(closure(nodes, &nodes[a.index()])),
+        },
+        ref node => then.apply(closure(nodes, node)),
+    }
+}
+
+/// A continuation generic over the operand's form (closures cannot be generic themselves).
+trait Operand<R> {
+    fn apply<A: Fetch>(self, a: A) -> R;
+}
+
+fn unary(nodes: &[Node], a: Arg, op: impl Fn(f64) -> f64 + 'static) -> Closure {
+    struct Unary<F>(F);
+    impl<F: Fn(f64) -> f64 + 'static> Operand<Closure> for Unary<F> {
+        fn apply<A: Fetch>(self, a: A) -> Closure {
+            let op = self.0;
+            Box::new(move |v| op(a.get(v)))
+        }
+    }
+    with_operand(nodes, a, Unary(op))
+}
+
+/// One closure per operator and pair of operand forms.
+fn binary(nodes: &[Node], a: Arg, b: Arg, op: impl Fn(f64, f64) -> f64 + 'static) -> Closure {
+    struct First<'n, F> {
+        nodes: &'n [Node],
+        b: Arg,
+        op: F,
+    }
+    struct Second<A, F> {
+        a: A,
+        op: F,
+    }
+    impl<F: Fn(f64, f64) -> f64 + 'static> Operand<Closure> for First<'_, F> {
+        fn apply<A: Fetch>(self, a: A) -> Closure {
+            with_operand(self.nodes, self.b, Second { a, op: self.op })
+        }
+    }
+    impl<A: Fetch, F: Fn(f64, f64) -> f64 + 'static> Operand<Closure> for Second<A, F> {
+        fn apply<B: Fetch>(self, b: B) -> Closure {
+            let (a, op) = (self.a, self.op);
+            Box::new(move |v| op(a.get(v), b.get(v)))
+        }
+    }
+    with_operand(nodes, a, First { nodes, b, op })
 }

@@ -167,3 +167,48 @@ fn derivn_holds_through_rk_stages() {
         assert!(close(*r, *e, 1e-14, 1e-14), "{r} vs {e}");
     }
 }
+
+#[test]
+fn every_operator_agrees_across_operand_forms() {
+    // Operands reach the evaluator as a variable, a product of two variables, or a nested
+    // expression; each pair has its own compiled form, and all must compute the same.
+    let left = ["A", "(HA*WA)", "(A + Z)"];
+    let right = ["B", "(HB*WB)", "(B + Z)"];
+    let ops: [(&str, fn(f64, f64) -> f64); 16] = [
+        ("{} + {}", |a, b| a + b),
+        ("{} - {}", |a, b| a - b),
+        ("{} * {}", |a, b| a * b),
+        ("{} / {}", |a, b| a / b),
+        ("{} ^ {}", f64::powf),
+        ("{} = {}", |a, b| f64::from(u8::from(a == b))),
+        ("{} <> {}", |a, b| f64::from(u8::from(a != b))),
+        ("{} < {}", |a, b| f64::from(u8::from(a < b))),
+        ("{} <= {}", |a, b| f64::from(u8::from(a <= b))),
+        ("{} > {}", |a, b| f64::from(u8::from(a > b))),
+        ("{} >= {}", |a, b| f64::from(u8::from(a >= b))),
+        ("{} AND {}", |a, b| {
+            f64::from(u8::from(a != 0.0 && b != 0.0))
+        }),
+        ("{} OR {}", |a, b| f64::from(u8::from(a != 0.0 || b != 0.0))),
+        ("MIN({}, {})", f64::min),
+        ("MAX({}, {})", f64::max),
+        ("MOD({}, {})", |a, b| a - b * (a / b).floor()),
+    ];
+    let mut listing = String::from(
+        "settings stop = 0, dt = 1\naux Z = TIME\naux A = 3.5 + Z\naux HA = 1.75 + Z\naux WA = 2 + Z\naux B = 2 + Z\naux HB = 0.5 + Z\naux WB = 4 + Z\n",
+    );
+    let mut expected = Vec::new();
+    for (i, (template, op)) in ops.iter().enumerate() {
+        for (j, l) in left.iter().enumerate() {
+            for (k, r) in right.iter().enumerate() {
+                let expr = template.replacen("{}", l, 1).replacen("{}", r, 1);
+                listing.push_str(&format!("aux R{i}_{j}_{k} = {expr}\n"));
+                expected.push((format!("R{i}_{j}_{k}"), expr, op(3.5, 2.0)));
+            }
+        }
+    }
+    let table = run(&listing);
+    for (name, expr, value) in expected {
+        assert_eq!(column(&table, &name)[0], value, "{expr}");
+    }
+}
