@@ -174,7 +174,8 @@ fn every_operator_agrees_across_operand_forms() {
     // expression; each pair has its own compiled form, and all must compute the same.
     let left = ["A", "(HA*WA)", "(A + Z)"];
     let right = ["B", "(HB*WB)", "(B + Z)"];
-    let ops: [(&str, fn(f64, f64) -> f64); 16] = [
+    type Operator = fn(f64, f64) -> f64;
+    let ops: [(&str, Operator); 16] = [
         ("{} + {}", |a, b| a + b),
         ("{} - {}", |a, b| a - b),
         ("{} * {}", |a, b| a * b),
