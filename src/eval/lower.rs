@@ -27,7 +27,8 @@ pub struct Lowered {
     pub init_ops: Vec<Op>,
     /// Auxiliaries and hidden states at the start of a step, in dependency order.
     pub step_ops: Vec<Op>,
-    /// The same without the once-per-step hidden states, for later integrator stages.
+    /// What later integrator stages recompute: the step ops that the rates need, less the
+    /// once-per-step hidden states.
     pub stage_ops: Vec<Op>,
     /// One rate per level, in slot order, with the level's variable.
     pub rates: Vec<(Arg, VarId)>,
@@ -90,10 +91,14 @@ pub fn lower(
         })
         .collect();
     let step_ops: Vec<Op> = model.aux_order.iter().map(|&r| lowerer.op(r)).collect();
-    let stage_ops = step_ops
+    // Auxiliaries that only feed the output need no values at intermediate stages.
+    let needed = model.needed_by_rates();
+    let stage_ops = model
+        .aux_order
         .iter()
-        .filter(|op| !op.kind.once_per_step())
-        .copied()
+        .zip(&step_ops)
+        .filter(|(r, op)| !op.kind.once_per_step() && needed.contains(r))
+        .map(|(_, op)| *op)
         .collect();
     let rates = model
         .levels()

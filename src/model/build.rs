@@ -415,22 +415,6 @@ fn varying_part(model: &Model, e: &Expr) -> Option<String> {
     }
 }
 
-/// What `r`'s value is computed from (a level's: its initial value).
-fn refs_of(model: &Model, r: Ref) -> Vec<Ref> {
-    let mut out = Vec::new();
-    let mut push = |x: Ref| out.push(x);
-    match r {
-        Ref::Var(v) => model.vars[v].expr.visit_refs(&mut push),
-        Ref::Hidden(h) => model.hidden[h]
-            .args
-            .iter()
-            .for_each(|a| a.visit_refs(&mut push)),
-    }
-    out.sort();
-    out.dedup();
-    out
-}
-
 fn is_kind(model: &Model, r: Ref, kinds: &[VarKind]) -> bool {
     match r {
         Ref::Var(v) => kinds.contains(&model.vars[v].kind),
@@ -444,7 +428,7 @@ fn order(model: &mut Model) -> Result<(), Vec<Diagnostic>> {
     let vars_of = |kind| m.of_kind(kind).map(Ref::Var).collect::<Vec<_>>();
     let graph = |kinds: &'static [VarKind]| {
         move |r: Ref| {
-            refs_of(m, r)
+            m.reads(r)
                 .into_iter()
                 .filter(|&d| is_kind(m, d, kinds))
                 .collect()

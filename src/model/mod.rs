@@ -10,7 +10,7 @@ pub use settings::{FileSettings, Method};
 use crate::builtins::Builtin;
 use crate::diagnostic::Span;
 use crate::syntax::ast::{BinaryOp, UnaryOp};
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 
 pub type VarId = usize;
 pub type HiddenId = usize;
@@ -173,6 +173,42 @@ impl Model {
     /// The closest defined name, for "did you mean" hints.
     pub fn suggest(&self, name: &str) -> Option<&str> {
         crate::diagnostic::closest(name, self.vars.iter().map(|v| v.name.as_str()))
+    }
+
+    /// What `r`'s value is computed from (a level's: its initial value), without repeats.
+    pub fn reads(&self, r: Ref) -> Vec<Ref> {
+        let mut out = Vec::new();
+        let mut push = |x: Ref| out.push(x);
+        match r {
+            Ref::Var(v) => self.vars[v].expr.visit_refs(&mut push),
+            Ref::Hidden(h) => self.hidden[h]
+                .args
+                .iter()
+                .for_each(|a| a.visit_refs(&mut push)),
+        }
+        out.sort();
+        out.dedup();
+        out
+    }
+
+    /// The auxiliaries and hidden states that the levels' rates read, directly or through
+    /// others: what an integrator stage must recompute.
+    pub fn needed_by_rates(&self) -> HashSet<Ref> {
+        let mut stack: Vec<Ref> = Vec::new();
+        for v in self.levels() {
+            if let Some(rate) = self.vars[v].rate() {
+                rate.visit_refs(&mut |r| stack.push(r));
+            }
+        }
+        let mut needed = HashSet::new();
+        while let Some(r) = stack.pop() {
+            let computed = matches!(r, Ref::Hidden(_))
+                || matches!(r, Ref::Var(v) if self.vars[v].kind == VarKind::Aux);
+            if computed && needed.insert(r) {
+                stack.extend(self.reads(r));
+            }
+        }
+        needed
     }
 
     /// Where a hidden state or variable is defined, for messages.
