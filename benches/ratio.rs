@@ -25,8 +25,10 @@ fn main() {
         .ok()
         .and_then(|r| r.parse().ok())
         .unwrap_or(3);
-    speed(repeats);
+    // Memory first: a child's peak RSS counts the harness's own memory at the moment it was
+    // spawned (Linux carries the pre-exec high-water mark), so measure while that is small.
     memory();
+    speed(repeats);
     building(repeats);
 }
 
@@ -57,16 +59,22 @@ struct Measured {
 
 // The child is reaped by wait4 below, which also reports its peak memory.
 #[allow(clippy::zombie_processes)]
-fn measure(command: &mut Command) -> Measured {
+fn measure(command: &mut Command, capture: bool) -> Measured {
     let started = Instant::now();
     let child = command
-        .stdout(Stdio::piped())
+        .stdout(if capture {
+            Stdio::piped()
+        } else {
+            Stdio::null()
+        })
         .stderr(Stdio::inherit())
         .spawn()
         .expect("spawn");
     let pid = child.id() as libc::pid_t;
     let mut stdout = Vec::new();
-    std::io::Read::read_to_end(&mut child.stdout.expect("stdout"), &mut stdout).unwrap();
+    if let Some(mut out) = child.stdout {
+        std::io::Read::read_to_end(&mut out, &mut stdout).unwrap();
+    }
     let mut status = 0;
     // SAFETY: an all-zero rusage is a valid value for the kernel to overwrite.
     let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
@@ -112,7 +120,7 @@ fn handwritten(stop: f64) -> Command {
 
 fn best_of(repeats: usize, mut command: impl FnMut() -> Command) -> Measured {
     (0..repeats)
-        .map(|_| measure(&mut command()))
+        .map(|_| measure(&mut command(), true))
         .min_by_key(|m| m.wall)
         .unwrap()
 }
@@ -175,12 +183,14 @@ fn agreement(a: &[u8], b: &[u8]) -> f64 {
 }
 
 fn memory() {
-    println!("## Memory: peak RSS of `stockflow run` (Euler, dt = {DT})\n");
-    println!("| steps | peak RSS KiB |");
-    println!("| ---: | ---: |");
+    println!("## Memory: peak RSS (Euler, dt = {DT})\n");
+    println!("| steps | stockflow KiB | hand-written KiB |");
+    println!("| ---: | ---: | ---: |");
     for stop in [20.0, 2000.0] {
-        let m = measure(&mut stockflow(stop, "euler"));
-        println!("| {} | {} |", (stop / DT) as u64, m.peak_rss_kib);
+        // Output goes to /dev/null: the harness holds nothing that a child could inherit.
+        let ours = measure(&mut stockflow(stop, "euler"), false).peak_rss_kib;
+        let theirs = measure(&mut handwritten(stop), false).peak_rss_kib;
+        println!("| {} | {ours} | {theirs} |", (stop / DT) as u64);
     }
     println!();
 }

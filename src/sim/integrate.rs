@@ -25,13 +25,20 @@ impl Simulation<'_> {
         let levels = self.program.first_level..self.program.first_level + self.program.level_count;
         self.rates(0)?;
         match self.method {
-            Method::Euler => self.combine(&[(0, dt)], levels.clone(), false),
+            Method::Euler => {
+                for (x, k) in self.values[levels.clone()]
+                    .iter_mut()
+                    .zip(&self.stages.k[0])
+                {
+                    *x += dt * k;
+                }
+            }
             Method::Rk2 => {
                 self.stages
                     .start
                     .copy_from_slice(&self.values[levels.clone()]);
                 self.stage(n as f64 + 1.0, &[(0, dt)], 1)?;
-                self.combine(&[(0, dt / 2.0), (1, dt / 2.0)], levels.clone(), true);
+                self.combine(&[(0, dt / 2.0), (1, dt / 2.0)], levels.clone());
             }
             Method::Rk4 => {
                 self.stages
@@ -43,7 +50,7 @@ impl Simulation<'_> {
                 self.stage(n as f64 + 1.0, &[(2, dt)], 3)?;
                 let sixth = dt / 6.0;
                 let weights = [(0, sixth), (1, 2.0 * sixth), (2, 2.0 * sixth), (3, sixth)];
-                self.combine(&weights, levels.clone(), true);
+                self.combine(&weights, levels.clone());
             }
         }
         self.set_time(n as f64 + 1.0);
@@ -55,28 +62,17 @@ impl Simulation<'_> {
     fn stage(&mut self, n: f64, weights: &[(usize, f64)], into: usize) -> Result<(), RunError> {
         let first = self.program.first_level;
         let levels = first..first + self.program.level_count;
-        self.combine(weights, levels, true);
+        self.combine(weights, levels);
         self.set_time(n);
         self.run_ops(Ops::Stage, Phase::Stage)?;
         self.rates(into)
     }
 
-    /// Levels become `base + Σ w·k`, where base is the step's start (or the levels as they
-    /// are, for Euler, which needs no copy).
-    fn combine(
-        &mut self,
-        weights: &[(usize, f64)],
-        levels: std::ops::Range<usize>,
-        from_start: bool,
-    ) {
+    /// Levels become the step's start plus `Σ w·k`.
+    fn combine(&mut self, weights: &[(usize, f64)], levels: std::ops::Range<usize>) {
         for (i, slot) in levels.enumerate() {
-            let base = if from_start {
-                self.stages.start[i]
-            } else {
-                self.values[slot]
-            };
             let delta: f64 = weights.iter().map(|&(k, w)| w * self.stages.k[k][i]).sum();
-            self.values[slot] = base + delta;
+            self.values[slot] = self.stages.start[i] + delta;
         }
     }
 
