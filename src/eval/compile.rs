@@ -120,16 +120,7 @@ fn closure(nodes: &[Node], node: &Node) -> Closure {
             let (a, b) = (c(a), c(b));
             Box::new(move |v| truth(a.eval(v) != 0.0 || b.eval(v) != 0.0))
         }
-        Node::If(cond, a, b) => {
-            let (cond, a, b) = (c(cond), c(a), c(b));
-            Box::new(move |v| {
-                if cond.eval(v) != 0.0 {
-                    a.eval(v)
-                } else {
-                    b.eval(v)
-                }
-            })
-        }
+        Node::If(cond, a, b) => if_closure(nodes, cond, c(a), c(b)),
         Node::Abs(a) => unary(nodes, a, f64::abs),
         Node::Sign(a) => unary(nodes, a, builtins::sign),
         Node::Sin(a) => unary(nodes, a, f64::sin),
@@ -207,6 +198,44 @@ fn with_operand<R>(nodes: &[Node], a: Arg, then: impl Operand<R>) -> R {
 /// A continuation generic over the operand's form (closures cannot be generic themselves).
 trait Operand<R> {
     fn apply<A: Fetch>(self, a: A) -> R;
+}
+
+/// IF whose condition is a comparison tests it directly rather than through a 1/0 value.
+fn if_closure(nodes: &[Node], cond: Arg, a: Code, b: Code) -> Closure {
+    fn fused(
+        x: Code,
+        y: Code,
+        a: Code,
+        b: Code,
+        test: impl Fn(f64, f64) -> bool + 'static,
+    ) -> Closure {
+        Box::new(move |v| {
+            if test(x.eval(v), y.eval(v)) {
+                a.eval(v)
+            } else {
+                b.eval(v)
+            }
+        })
+    }
+    let c = |a| compile(nodes, a);
+    match cond.is_node().then(|| nodes[cond.index()]) {
+        Some(Node::Lt(x, y)) => fused(c(x), c(y), a, b, |x, y| x < y),
+        Some(Node::Le(x, y)) => fused(c(x), c(y), a, b, |x, y| x <= y),
+        Some(Node::Gt(x, y)) => fused(c(x), c(y), a, b, |x, y| x > y),
+        Some(Node::Ge(x, y)) => fused(c(x), c(y), a, b, |x, y| x >= y),
+        Some(Node::Eq(x, y)) => fused(c(x), c(y), a, b, |x, y| x == y),
+        Some(Node::Ne(x, y)) => fused(c(x), c(y), a, b, |x, y| x != y),
+        _ => {
+            let cond = c(cond);
+            Box::new(move |v| {
+                if cond.eval(v) != 0.0 {
+                    a.eval(v)
+                } else {
+                    b.eval(v)
+                }
+            })
+        }
+    }
 }
 
 fn unary(nodes: &[Node], a: Arg, op: impl Fn(f64) -> f64 + 'static) -> Closure {

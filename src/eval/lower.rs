@@ -227,8 +227,22 @@ impl Lowerer<'_> {
             self.nodes.truncate(mark);
             return self.literal(value);
         }
+        if let Some(same) = self.identity(node) {
+            return same;
+        }
         self.nodes.push(node);
         Arg::node((self.nodes.len() - 1) as NodeId)
+    }
+
+    /// `1*x`, `x*1` and `x/1` are `x` exactly (signed zeros and NaN included), and models
+    /// are full of them (`(1/T33)*...`, `LIMIT*SIGN(x)` with LIMIT = 1).
+    fn identity(&self, node: Node) -> Option<Arg> {
+        let one = |a: Arg| self.constant_value(a) == Some(1.0);
+        match node {
+            Node::Mul(a, b) if one(a) => Some(b),
+            Node::Mul(a, b) | Node::Div(a, b) if one(b) => Some(a),
+            _ => None,
+        }
     }
 
     fn expr(&mut self, e: &Expr) -> Arg {
