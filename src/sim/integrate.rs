@@ -53,8 +53,7 @@ impl Simulation<'_> {
                 self.combine(&weights, levels.clone());
             }
         }
-        self.set_time(n as f64 + 1.0);
-        self.check_levels(levels)
+        self.check_levels(levels, n + 1)
     }
 
     /// Sets the levels to `start + Σ w·k`, evaluates the auxiliaries at step time `n` and
@@ -87,11 +86,13 @@ impl Simulation<'_> {
         Ok(())
     }
 
-    fn check_levels(&self, levels: std::ops::Range<usize>) -> Result<(), RunError> {
+    /// Checks the levels just computed for step `n`; the loop sets TIME to step `n` itself.
+    fn check_levels(&mut self, levels: std::ops::Range<usize>, n: u64) -> Result<(), RunError> {
         for (i, slot) in levels.enumerate() {
             let value = self.values[slot];
             if !value.is_finite() {
                 let var = self.program.rates[i].1;
+                self.set_time(n as f64);
                 return Err(self.not_finite(var, Quantity::Level, value));
             }
         }
