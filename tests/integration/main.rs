@@ -1,6 +1,7 @@
 //! Integration tests: golden outputs, an independent reference, analytic solutions, builtins,
 //! the failure suites (parse, build, run) and the command line.
 
+mod allocation;
 mod analytic;
 mod builtins;
 mod cli;
