@@ -163,6 +163,14 @@ impl Session {
             .map(|(name, value)| {
                 let v = self.var(name)?;
                 let var = &self.model.vars[v];
+                if let Some((owner, function)) = var.origin {
+                    return Err(Failure::Usage(format!(
+                        "`{}` is a hidden state of {} in `{}`: set its initial value with the call's own argument",
+                        var.name,
+                        function.name(),
+                        self.model.vars[owner].name
+                    )));
+                }
                 if var.kind == VarKind::Aux {
                     return Err(Failure::Usage(format!(
                         "`{}` is an auxiliary, computed by its equation: only constants and levels' initial values can be set",
@@ -180,7 +188,9 @@ impl Session {
                 .iter()
                 .map(|n| self.var(n))
                 .collect::<Result<_, _>>()?,
-            None => (0..self.model.vars.len())
+            None => self
+                .model
+                .listed()
                 .filter(|&v| self.model.vars[v].kind != VarKind::Const)
                 .collect(),
         };

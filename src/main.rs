@@ -53,6 +53,9 @@ struct RunArgs {
     /// Time between saved rows (a multiple of dt)
     #[arg(long)]
     save_every: Option<f64>,
+    /// Seed for the noise functions (RANDOM, NORMAL) that give no seed of their own
+    #[arg(long)]
+    seed: Option<u64>,
     /// Override a const or a level's initial value: NAME=VALUE (repeatable)
     #[arg(long, value_parser = parse_assignment)]
     set: Vec<(String, f64)>,
@@ -100,15 +103,36 @@ fn check(file: &str) -> Outcome {
     let session = Session::open(file)?;
     print_warnings(&session);
     let model = &session.model;
-    let count = |kind| model.of_kind(kind).count();
+    let count = |kind| {
+        model
+            .listed()
+            .filter(|&v| model.vars[v].kind == kind)
+            .count()
+    };
     use stockflow::model::VarKind::*;
     println!(
-        "{file}: ok: {} levels, {} auxiliaries, {} constants, {} hidden states",
+        "{file}: ok: {} levels, {} auxiliaries, {} constants",
         count(Level),
         count(Aux),
-        count(Const),
-        model.hidden.len()
+        count(Const)
     );
+    let stages: Vec<&str> = model
+        .levels()
+        .filter(|&v| model.vars[v].origin.is_some())
+        .map(|v| model.vars[v].name.as_str())
+        .collect();
+    if !stages.is_empty() {
+        println!(
+            "hidden levels (delays, smoothing, TREND): {}",
+            stages.join(", ")
+        );
+    }
+    if !model.hidden.is_empty() {
+        let states: Vec<String> = (0..model.hidden.len())
+            .map(|h| model.describe(stockflow::model::Ref::Hidden(h)))
+            .collect();
+        println!("once-per-step states: {}", states.join(", "));
+    }
     match session.settings(&RunRequest::default()) {
         Ok(s) => println!(
             "settings: start {}, stop {}, dt {}, method {}, save every {}",
@@ -133,6 +157,7 @@ fn run(args: RunArgs) -> Outcome {
             dt: args.dt,
             method: args.method,
             save_every: args.save_every,
+            seed: args.seed,
         },
         set: args.set,
         vars: args.vars,

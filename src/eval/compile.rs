@@ -5,11 +5,19 @@
 //! node enum (docs/performance.md): each closure is a small function that needs only its own
 //! registers, and a slot operand is a plain load with no dispatch.
 
-use super::{Arg, DT_SLOT, Node, Op, OpKind, TIME_SLOT};
+use super::{Arg, Commit, DT_SLOT, Node, Op, OpKind, TIME_SLOT};
 use crate::builtins;
+use crate::builtins::graph::Table;
 use crate::model::VarId;
 
 type Closure = Box<dyn Fn(&[f64]) -> f64>;
+
+/// What closures are compiled from: the node arena and the graph tables it refers to.
+#[derive(Clone, Copy)]
+pub struct Tree<'a> {
+    pub nodes: &'a [Node],
+    pub tables: &'a [Table],
+}
 
 /// An executable expression.
 pub enum Code {
@@ -45,12 +53,63 @@ pub enum CompiledKind {
     Derivn {
         arg: Code,
         order: usize,
-        history: usize,
+        memory: usize,
+    },
+    Noise {
+        normal: bool,
+        a: Code,
+        b: Code,
+        call: usize,
+        seed: Option<f64>,
+    },
+    Previous {
+        init: Code,
+        memory: usize,
+    },
+    Initial {
+        x: Code,
+        memory: usize,
+    },
+    Pipeline {
+        init: Code,
+        memory: usize,
+        length: usize,
     },
 }
 
-pub fn compile_op(nodes: &[Node], op: &Op) -> CompiledOp {
-    let c = |a| compile(nodes, a);
+/// An executable commit (what PREVIOUS and DELAYPPL record after a step's auxiliaries).
+pub enum CompiledCommit {
+    Previous {
+        x: Code,
+        memory: usize,
+    },
+    Pipeline {
+        input: Code,
+        memory: usize,
+        length: usize,
+    },
+}
+
+pub fn compile_commit(tree: &Tree, commit: &Commit) -> CompiledCommit {
+    match *commit {
+        Commit::Previous { x, memory } => CompiledCommit::Previous {
+            x: compile(tree, x),
+            memory: memory as usize,
+        },
+        Commit::Pipeline {
+            input,
+            memory,
+            length,
+        } => CompiledCommit::Pipeline {
+            input: compile(tree, input),
+            memory: memory as usize,
+            length: length as usize,
+        },
+    }
+}
+
+pub fn compile_op(tree: &Tree, op: &Op) -> CompiledOp {
+    let c = |a| compile(tree, a);
     let kind = match op.kind {
         OpKind::Eval(a) => CompiledKind::Eval(c(a)),
         OpKind::Pulse {
@@ -62,14 +121,40 @@ pub fn compile_op(nodes: &[Node], op: &Op) -> CompiledOp {
             first: c(first),
             interval: c(interval),
         },
-        OpKind::Derivn {
-            arg,
-            order,
-            history,
-        } => CompiledKind::Derivn {
+        OpKind::Derivn { arg, order, memory } => CompiledKind::Derivn {
             arg: c(arg),
             order: order as usize,
-            history: history as usize,
+            memory: memory as usize,
+        },
+        OpKind::Noise {
+            normal,
+            a,
+            b,
+            call,
+            seed,
+        } => CompiledKind::Noise {
+            normal,
+            a: c(a),
+            b: c(b),
+            call: call as usize,
+            seed,
+        },
+        OpKind::Previous { init, memory } => CompiledKind::Previous {
+            init: c(init),
+            memory: memory as usize,
+        },
+        OpKind::Initial { x, memory } => CompiledKind::Initial {
+            x: c(x),
+            memory: memory as usize,
+        },
+        OpKind::Pipeline {
+            init,
+            memory,
+            length,
+        } => CompiledKind::Pipeline {
+            init: c(init),
+            memory: memory as usize,
+            length: length as usize,
         },
     };
     CompiledOp {
@@ -79,10 +164,10 @@ pub fn compile_op(nodes: &[Node], op: &Op) -> CompiledOp {
     }
 }
 
-pub fn compile(nodes: &[Node], a: Arg) -> Code {
+pub fn compile(tree: &Tree, a: Arg) -> Code {
     match a.as_slot() {
         Some(s) => Code::Slot(s as usize),
-        None => Code::Closure(closure(nodes, &nodes[a.index()])),
+        None => Code::Closure(closure(tree, &tree.nodes[a.index()])),
     }
 }
 
@@ -92,25 +177,25 @@ fn truth(b: bool) -> f64 {
 
 /// A closure computing `node`. The semantics of every operation live here (and in
 /// `builtins` for the functions with rules of their own).
-fn closure(nodes: &[Node], node: &Node) -> Closure {
-    let c = |a| compile(nodes, a);
+fn closure(tree: &Tree, node: &Node) -> Closure {
+    let c = |a| compile(tree, a);
     match *node {
-        Node::Neg(a) => unary(nodes, a, |x| -x),
-        Node::Not(a) => unary(nodes, a, |x| truth(x == 0.0)),
-        Node::Add(a, b) => binary(nodes, a, b, |x, y| x + y),
-        Node::Sub(a, b) => binary(nodes, a, b, |x, y| x - y),
-        Node::Mul(a, b) => binary(nodes, a, b, |x, y| x * y),
-        Node::Div(a, b) => binary(nodes, a, b, |x, y| x / y),
-        Node::Pow(a, b) => binary(nodes, a, b, f64::powf),
-        Node::Eq(a, b) => binary(nodes, a, b, |x, y| truth(x == y)),
-        Node::Ne(a, b) => binary(nodes, a, b, |x, y| truth(x != y)),
-        Node::Lt(a, b) => binary(nodes, a, b, |x, y| truth(x < y)),
-        Node::Le(a, b) => binary(nodes, a, b, |x, y| truth(x <= y)),
-        Node::Gt(a, b) => binary(nodes, a, b, |x, y| truth(x > y)),
-        Node::Ge(a, b) => binary(nodes, a, b, |x, y| truth(x >= y)),
-        Node::Min(a, b) => binary(nodes, a, b, f64::min),
-        Node::Max(a, b) => binary(nodes, a, b, f64::max),
-        Node::Mod(a, b) => binary(nodes, a, b, builtins::modulo),
+        Node::Neg(a) => unary(tree, a, |x| -x),
+        Node::Not(a) => unary(tree, a, |x| truth(x == 0.0)),
+        Node::Add(a, b) => binary(tree, a, b, |x, y| x + y),
+        Node::Sub(a, b) => binary(tree, a, b, |x, y| x - y),
+        Node::Mul(a, b) => binary(tree, a, b, |x, y| x * y),
+        Node::Div(a, b) => binary(tree, a, b, |x, y| x / y),
+        Node::Pow(a, b) => binary(tree, a, b, f64::powf),
+        Node::Eq(a, b) => binary(tree, a, b, |x, y| truth(x == y)),
+        Node::Ne(a, b) => binary(tree, a, b, |x, y| truth(x != y)),
+        Node::Lt(a, b) => binary(tree, a, b, |x, y| truth(x < y)),
+        Node::Le(a, b) => binary(tree, a, b, |x, y| truth(x <= y)),
+        Node::Gt(a, b) => binary(tree, a, b, |x, y| truth(x > y)),
+        Node::Ge(a, b) => binary(tree, a, b, |x, y| truth(x >= y)),
+        Node::Min(a, b) => binary(tree, a, b, f64::min),
+        Node::Max(a, b) => binary(tree, a, b, f64::max),
+        Node::Mod(a, b) => binary(tree, a, b, builtins::modulo),
         // AND, OR and IF evaluate only what they need.
         Node::And(a, b) => {
             let (a, b) = (c(a), c(b));
@@ -120,18 +205,38 @@ fn closure(nodes: &[Node], node: &Node) -> Closure {
             let (a, b) = (c(a), c(b));
             Box::new(move |v| truth(a.eval(v) != 0.0 || b.eval(v) != 0.0))
         }
-        Node::If(cond, a, b) => if_closure(nodes, cond, c(a), c(b)),
-        Node::Abs(a) => unary(nodes, a, f64::abs),
-        Node::Sign(a) => unary(nodes, a, builtins::sign),
-        Node::Sin(a) => unary(nodes, a, f64::sin),
-        Node::Cos(a) => unary(nodes, a, f64::cos),
-        Node::Tan(a) => unary(nodes, a, f64::tan),
-        Node::Exp(a) => unary(nodes, a, f64::exp),
-        Node::Ln(a) => unary(nodes, a, f64::ln),
-        Node::Log10(a) => unary(nodes, a, f64::log10),
-        Node::Sqrt(a) => unary(nodes, a, f64::sqrt),
-        Node::Int(a) => unary(nodes, a, f64::floor),
-        Node::Round(a) => unary(nodes, a, f64::round),
+        Node::If(cond, a, b) => if_closure(tree, cond, c(a), c(b)),
+        Node::Abs(a) => unary(tree, a, f64::abs),
+        Node::Sign(a) => unary(tree, a, builtins::sign),
+        Node::Sin(a) => unary(tree, a, f64::sin),
+        Node::Cos(a) => unary(tree, a, f64::cos),
+        Node::Tan(a) => unary(tree, a, f64::tan),
+        Node::Exp(a) => unary(tree, a, f64::exp),
+        Node::Ln(a) => unary(tree, a, f64::ln),
+        Node::Log10(a) => unary(tree, a, f64::log10),
+        Node::Sqrt(a) => unary(tree, a, f64::sqrt),
+        Node::Int(a) => unary(tree, a, f64::floor),
+        Node::Round(a) => unary(tree, a, f64::round),
+        Node::ArcSin(a) => unary(tree, a, f64::asin),
+        Node::ArcCos(a) => unary(tree, a, f64::acos),
+        Node::ArcTan(a) => unary(tree, a, f64::atan),
+        Node::Sinh(a) => unary(tree, a, f64::sinh),
+        Node::Cosh(a) => unary(tree, a, f64::cosh),
+        Node::Tanh(a) => unary(tree, a, f64::tanh),
+        Node::Log(a, b) => binary(tree, a, b, |x, base| x.ln() / base.ln()),
+        Node::Zidz(a, b) => binary(tree, a, b, |a, b| builtins::xidz(a, b, 0.0)),
+        Node::Xidz(a, b, x) => {
+            let (a, b, x) = (c(a), c(b), c(x));
+            Box::new(move |v| builtins::xidz(a.eval(v), b.eval(v), x.eval(v)))
+        }
+        Node::Graph(x, table) => {
+            let table = tree.tables[table as usize].clone();
+            unary(tree, x, move |x| table.interpolate(x))
+        }
+        Node::GraphStep(x, table) => {
+            let table = tree.tables[table as usize].clone();
+            unary(tree, x, move |x| table.step(x))
+        }
         Node::Step(h, t0) => {
             let (h, t0) = (c(h), c(t0));
             Box::new(move |v| {
@@ -182,16 +287,16 @@ impl Fetch for Closure {
 
 /// Calls `then` with the operand `a` in its cheapest form; `then` is generic, so each form
 /// gets its own specialised closure.
-fn with_operand<R>(nodes: &[Node], a: Arg, then: impl Operand<R>) -> R {
+fn with_operand<R>(tree: &Tree, a: Arg, then: impl Operand<R>) -> R {
     if let Some(x) = a.as_slot() {
         return then.apply(Load(x as usize));
     }
-    match nodes[a.index()] {
+    match tree.nodes[a.index()] {
         Node::Mul(x, y) => match (x.as_slot(), y.as_slot()) {
             (Some(x), Some(y)) => then.apply(Product(x as usize, y as usize)),
-            _ => then.apply(closure(nodes, &nodes[a.index()])),
+            _ => then.apply(closure(tree, &tree.nodes[a.index()])),
         },
-        ref node => then.apply(closure(nodes, node)),
+        ref node => then.apply(closure(tree, node)),
     }
 }
 
@@ -201,7 +306,7 @@ trait Operand<R> {
 }
 
 /// IF whose condition is a comparison tests it directly rather than through a 1/0 value.
-fn if_closure(nodes: &[Node], cond: Arg, a: Code, b: Code) -> Closure {
+fn if_closure(tree: &Tree, cond: Arg, a: Code, b: Code) -> Closure {
     fn fused(
         x: Code,
         y: Code,
@@ -217,8 +322,8 @@ fn if_closure(nodes: &[Node], cond: Arg, a: Code, b: Code) -> Closure {
             }
         })
     }
-    let c = |a| compile(nodes, a);
-    match cond.is_node().then(|| nodes[cond.index()]) {
+    let c = |a| compile(tree, a);
+    match cond.is_node().then(|| tree.nodes[cond.index()]) {
         Some(Node::Lt(x, y)) => fused(c(x), c(y), a, b, |x, y| x < y),
         Some(Node::Le(x, y)) => fused(c(x), c(y), a, b, |x, y| x <= y),
         Some(Node::Gt(x, y)) => fused(c(x), c(y), a, b, |x, y| x > y),
@@ -238,7 +343,7 @@ fn if_closure(nodes: &[Node], cond: Arg, a: Code, b: Code) -> Closure {
     }
 }
 
-fn unary(nodes: &[Node], a: Arg, op: impl Fn(f64) -> f64 + 'static) -> Closure {
+fn unary(tree: &Tree, a: Arg, op: impl Fn(f64) -> f64 + 'static) -> Closure {
     struct Unary<F>(F);
     impl<F: Fn(f64) -> f64 + 'static> Operand<Closure> for Unary<F> {
         fn apply<A: Fetch>(self, a: A) -> Closure {
@@ -246,13 +351,13 @@ fn unary(nodes: &[Node], a: Arg, op: impl Fn(f64) -> f64 + 'static) -> Closure {
             Box::new(move |v| op(a.get(v)))
         }
     }
-    with_operand(nodes, a, Unary(op))
+    with_operand(tree, a, Unary(op))
 }
 
 /// One closure per operator and pair of operand forms.
-fn binary(nodes: &[Node], a: Arg, b: Arg, op: impl Fn(f64, f64) -> f64 + 'static) -> Closure {
+fn binary(tree: &Tree, a: Arg, b: Arg, op: impl Fn(f64, f64) -> f64 + 'static) -> Closure {
     struct First<'n, F> {
-        nodes: &'n [Node],
+        tree: &'n Tree<'n>,
         b: Arg,
         op: F,
     }
@@ -262,7 +367,7 @@ fn binary(nodes: &[Node], a: Arg, b: Arg, op: impl Fn(f64, f64) -> f64 + 'static
     }
     impl<F: Fn(f64, f64) -> f64 + 'static> Operand<Closure> for First<'_, F> {
         fn apply<A: Fetch>(self, a: A) -> Closure {
-            with_operand(self.nodes, self.b, Second { a, op: self.op })
+            with_operand(self.tree, self.b, Second { a, op: self.op })
         }
     }
     impl<A: Fetch, F: Fn(f64, f64) -> f64 + 'static> Operand<Closure> for Second<A, F> {
@@ -271,5 +376,5 @@ fn binary(nodes: &[Node], a: Arg, b: Arg, op: impl Fn(f64, f64) -> f64 + 'static
             Box::new(move |v| op(a.get(v), b.get(v)))
         }
     }
-    with_operand(nodes, a, First { nodes, b, op })
+    with_operand(tree, a, First { tree, b, op })
 }

@@ -1,8 +1,9 @@
 //! Lowers a model to nodes over slots: consts and run settings folded in, ops in order.
 
-use super::compile::compile;
+use super::compile::{Tree, compile};
 use super::*;
 use crate::builtins::Builtin;
+use crate::builtins::graph::Table;
 use crate::diagnostic::Diagnostic;
 use crate::model::{Expr, Model, Ref, Reserved, VarKind};
 use crate::syntax::ast::{BinaryOp, UnaryOp};
@@ -32,8 +33,11 @@ pub struct Lowered {
     pub stage_ops: Vec<Op>,
     /// One rate per level, in slot order, with the level's variable.
     pub rates: Vec<(Arg, VarId)>,
-    /// Total length of DERIVN's remembered differences.
+    /// What PREVIOUS and DELAYPPL record after each step's auxiliaries.
+    pub commit_ops: Vec<Commit>,
+    /// Total length of the memories of hidden states (DERIVN, PREVIOUS, INITIAL, DELAYPPL).
     pub history_len: usize,
+    pub tables: Vec<Table>,
 }
 
 /// Lowers `model`; `overrides` replace a const's value or a level's initial value.
@@ -52,7 +56,7 @@ pub fn lower(
         pool: HashMap::new(),
         var_slot: &layout.var_slot,
         hidden_base,
-        history: history_offsets(model),
+        memory: Vec::new(),
     };
     lowerer.fix(DT_SLOT, fixed.dt);
     lowerer.fix(START_SLOT, fixed.start);
@@ -79,6 +83,7 @@ pub fn lower(
         }
         lowerer.fix(layout.var_slot[c], value);
     }
+    lowerer.memory = lowerer.memories(fixed.dt)?;
     let init_ops = model
         .init_order
         .iter()
@@ -107,12 +112,10 @@ pub fn lower(
             (lowerer.expr(&rate), v)
         })
         .collect();
-    let history_len = lowerer
-        .history
-        .iter()
-        .flatten()
-        .map(|&(_, n)| n)
-        .sum::<u32>() as usize;
+    let commit_ops = (0..model.hidden.len())
+        .filter_map(|h| lowerer.commit(h))
+        .collect();
+    let history_len = lowerer.memory.iter().map(|m| m.len).sum::<u32>() as usize;
     let Lowerer { nodes, values, .. } = lowerer;
     Ok(Lowered {
         nodes,
@@ -121,7 +124,9 @@ pub fn lower(
         step_ops,
         stage_ops,
         rates,
+        commit_ops,
         history_len,
+        tables: model.tables.clone(),
         layout,
     })
 }
@@ -154,21 +159,17 @@ fn layout(model: &Model) -> Layout {
     }
 }
 
-/// Each DERIVN call's offset and length in the history buffer.
-fn history_offsets(model: &Model) -> Vec<Option<(u32, u32)>> {
-    let mut offset = 0;
-    model
-        .hidden
-        .iter()
-        .map(|h| {
-            (h.function == Builtin::Derivn).then(|| {
-                let at = offset;
-                offset += h.order;
-                (at, h.order)
-            })
-        })
-        .collect()
+/// Where a hidden state's memory lies in the history buffer.
+#[derive(Debug, Clone, Copy, Default)]
+struct Memory {
+    offset: u32,
+    len: u32,
+    /// DELAYPPL: the delay in steps.
+    steps: u32,
 }
+
+/// The longest pipeline delay, in steps (8 bytes each).
+const MAX_PIPELINE_STEPS: f64 = 1e8;
 
 struct Lowerer<'a> {
     model: &'a Model,
@@ -181,7 +182,7 @@ struct Lowerer<'a> {
     pool: HashMap<u64, Slot>,
     var_slot: &'a [Slot],
     hidden_base: usize,
-    history: Vec<Option<(u32, u32)>>,
+    memory: Vec<Memory>,
 }
 
 impl Lowerer<'_> {
@@ -223,7 +224,11 @@ impl Lowerer<'_> {
         if !node.reads_time() && node.args().all(|a| self.constant_value(a).is_some()) {
             self.nodes.push(node);
             let folded = Arg::node((self.nodes.len() - 1) as NodeId);
-            let value = compile(&self.nodes, folded).eval(&self.values);
+            let tree = Tree {
+                nodes: &self.nodes,
+                tables: &self.model.tables,
+            };
+            let value = compile(&tree, folded).eval(&self.values);
             self.nodes.truncate(mark);
             return self.literal(value);
         }
@@ -272,10 +277,95 @@ impl Lowerer<'_> {
                 self.push(mark, binary(*op, a, b))
             }
             Expr::Call(f, args) => self.call(mark, *f, args),
+            Expr::Graph { x, table, step } => {
+                let x = self.expr(x);
+                let node = if *step {
+                    Node::GraphStep(x, *table as u32)
+                } else {
+                    Node::Graph(x, *table as u32)
+                };
+                self.push(mark, node)
+            }
         }
     }
 
+    /// Each hidden state's memory; DELAYPPL's length is its delay in steps, which must be
+    /// constant and a whole number of steps.
+    fn memories(&mut self, dt: f64) -> Result<Vec<Memory>, Diagnostic> {
+        let mut offset = 0;
+        let mut out = Vec::new();
+        for hidden in &self.model.hidden {
+            let (len, steps) = match hidden.function {
+                Builtin::Derivn => (hidden.order, 0),
+                Builtin::Previous | Builtin::Initial => (1, 0),
+                Builtin::DelayPpl => {
+                    let steps = self.pipeline_steps(hidden, dt)?;
+                    (steps + 1, steps)
+                }
+                _ => (0, 0),
+            };
+            out.push(Memory { offset, len, steps });
+            offset += len;
+        }
+        Ok(out)
+    }
+
+    fn pipeline_steps(
+        &mut self,
+        hidden: &crate::model::Hidden,
+        dt: f64,
+    ) -> Result<u32, Diagnostic> {
+        let mark = self.nodes.len();
+        let delay = self.expr(&hidden.args[1]);
+        let delay = self.constant_value(delay);
+        self.nodes.truncate(mark);
+        let fail = |label: String| {
+            Err(Diagnostic::error(
+                hidden.span,
+                "the delay of a pipeline (DELAYPPL) must be a constant whole number of time steps",
+                label,
+            ))
+        };
+        let Some(delay) = delay else {
+            return fail("this delay changes during the run".to_string());
+        };
+        let steps = (delay / dt).round();
+        if !(1.0..=MAX_PIPELINE_STEPS).contains(&steps) || (delay / dt - steps).abs() > 1e-9 * steps
+        {
+            return fail(format!(
+                "delay {delay} is {} steps of dt = {dt}",
+                delay / dt
+            ));
+        }
+        Ok(steps as u32)
+    }
+
+    fn commit(&mut self, h: usize) -> Option<Commit> {
+        let hidden = &self.model.hidden[h];
+        let input = self.expr(hidden.recorded()?);
+        let Memory { offset, steps, .. } = self.memory[h];
+        Some(match hidden.function {
+            Builtin::Previous => Commit::Previous {
+                x: input,
+                memory: offset,
+            },
+            _ => Commit::Pipeline {
+                input,
+                memory: offset,
+                length: steps,
+            },
+        })
+    }
+
     fn call(&mut self, mark: usize, f: Builtin, args: &[Expr]) -> Arg {
+        if f == Builtin::Xidz {
+            let (a, b, x) = (
+                self.expr(&args[0]),
+                self.expr(&args[1]),
+                self.expr(&args[2]),
+            );
+            return self.push(mark, Node::Xidz(a, b, x));
+        }
         if f == Builtin::If {
             let c = self.expr(&args[0]);
             if let Some(c) = self.constant_value(c) {
@@ -313,18 +403,40 @@ impl Lowerer<'_> {
             }
             Ref::Hidden(h) => {
                 let hidden = &self.model.hidden[h];
-                let args: Vec<Arg> = hidden.args.iter().map(|a| self.expr(a)).collect();
-                let kind = match self.history[h] {
-                    Some((history, order)) => OpKind::Derivn {
+                let args: Vec<Arg> = hidden.inputs().iter().map(|a| self.expr(a)).collect();
+                let Memory { offset, steps, .. } = self.memory[h];
+                let kind = match hidden.function {
+                    Builtin::Derivn => OpKind::Derivn {
                         arg: args[0],
-                        order,
-                        history,
+                        order: hidden.order,
+                        memory: offset,
                     },
-                    None => OpKind::Pulse {
+                    Builtin::Pulse => OpKind::Pulse {
                         volume: args[0],
                         first: args[1],
                         interval: args[2],
                     },
+                    Builtin::Random | Builtin::Normal => OpKind::Noise {
+                        normal: hidden.function == Builtin::Normal,
+                        a: args[0],
+                        b: args[1],
+                        call: h as u32,
+                        seed: hidden.seed,
+                    },
+                    Builtin::Previous => OpKind::Previous {
+                        init: args[0],
+                        memory: offset,
+                    },
+                    Builtin::Initial => OpKind::Initial {
+                        x: args[0],
+                        memory: offset,
+                    },
+                    Builtin::DelayPpl => OpKind::Pipeline {
+                        init: args[1],
+                        memory: offset,
+                        length: steps,
+                    },
+                    other => unreachable!("{} is no hidden state", other.name()),
                 };
                 Op {
                     target: (self.hidden_base + h) as Slot,
@@ -349,6 +461,12 @@ fn unary(f: Builtin) -> Option<fn(Arg) -> Node> {
         Builtin::Sqrt => Node::Sqrt,
         Builtin::Int => Node::Int,
         Builtin::Round => Node::Round,
+        Builtin::ArcSin => Node::ArcSin,
+        Builtin::ArcCos => Node::ArcCos,
+        Builtin::ArcTan => Node::ArcTan,
+        Builtin::Sinh => Node::Sinh,
+        Builtin::Cosh => Node::Cosh,
+        Builtin::Tanh => Node::Tanh,
         _ => return None,
     })
 }
@@ -358,6 +476,8 @@ fn binary_builtin(f: Builtin, a: Arg, b: Arg) -> Node {
         Builtin::Min => Node::Min(a, b),
         Builtin::Max => Node::Max(a, b),
         Builtin::Mod => Node::Mod(a, b),
+        Builtin::Log => Node::Log(a, b),
+        Builtin::Zidz => Node::Zidz(a, b),
         Builtin::Step => Node::Step(a, b),
         Builtin::Ramp => Node::Ramp(a, b),
         other => unreachable!("{} is lowered elsewhere", other.name()),

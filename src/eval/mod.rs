@@ -84,6 +84,18 @@ pub enum Node {
     Min(Arg, Arg),
     Max(Arg, Arg),
     Mod(Arg, Arg),
+    ArcSin(Arg),
+    ArcCos(Arg),
+    ArcTan(Arg),
+    Sinh(Arg),
+    Cosh(Arg),
+    Tanh(Arg),
+    Log(Arg, Arg),
+    Xidz(Arg, Arg, Arg),
+    Zidz(Arg, Arg),
+    /// GRAPH (interpolating) over table `u32`.
+    Graph(Arg, u32),
+    GraphStep(Arg, u32),
     /// STEP(height, t0), reading TIME and DT.
     Step(Arg, Arg),
     /// RAMP(slope, t0), reading TIME.
@@ -95,8 +107,27 @@ impl Node {
     pub fn args(&self) -> impl Iterator<Item = Arg> {
         use Node::*;
         let (a, b, c) = match *self {
-            Neg(a) | Not(a) | Abs(a) | Sign(a) | Sin(a) | Cos(a) | Tan(a) | Exp(a) | Ln(a)
-            | Log10(a) | Sqrt(a) | Int(a) | Round(a) => (Some(a), None, None),
+            Neg(a)
+            | Not(a)
+            | Abs(a)
+            | Sign(a)
+            | Sin(a)
+            | Cos(a)
+            | Tan(a)
+            | Exp(a)
+            | Ln(a)
+            | Log10(a)
+            | Sqrt(a)
+            | Int(a)
+            | Round(a)
+            | ArcSin(a)
+            | ArcCos(a)
+            | ArcTan(a)
+            | Sinh(a)
+            | Cosh(a)
+            | Tanh(a)
+            | Graph(a, _)
+            | GraphStep(a, _) => (Some(a), None, None),
             Add(a, b)
             | Sub(a, b)
             | Mul(a, b)
@@ -110,12 +141,14 @@ impl Node {
             | Ge(a, b)
             | And(a, b)
             | Or(a, b)
+            | Log(a, b)
+            | Zidz(a, b)
             | Min(a, b)
             | Max(a, b)
             | Mod(a, b)
             | Step(a, b)
             | Ramp(a, b) => (Some(a), Some(b), None),
-            If(a, b, c) => (Some(a), Some(b), Some(c)),
+            If(a, b, c) | Xidz(a, b, c) => (Some(a), Some(b), Some(c)),
         };
         [a, b, c].into_iter().flatten()
     }
@@ -143,11 +176,50 @@ pub enum OpKind {
         first: Arg,
         interval: Arg,
     },
-    /// `history` is the offset of this call's `order` remembered differences.
+    /// `memory` is the offset of this call's `order` remembered differences.
     Derivn {
         arg: Arg,
         order: u32,
-        history: u32,
+        memory: u32,
+    },
+    /// RANDOM (uniform on [a, b)) or NORMAL (mean a, deviation b); `call` numbers the stream.
+    Noise {
+        normal: bool,
+        a: Arg,
+        b: Arg,
+        call: u32,
+        seed: Option<f64>,
+    },
+    /// PREVIOUS: `init` at the first step, then the value remembered at `memory`.
+    Previous {
+        init: Arg,
+        memory: u32,
+    },
+    /// INITIAL: `x` at the first step, remembered at `memory` for the rest of the run.
+    Initial {
+        x: Arg,
+        memory: u32,
+    },
+    /// DELAYPPL: the input of `length` steps ago from the ring at `memory`, or the initial
+    /// value (kept at `memory + length`) while the pipeline fills.
+    Pipeline {
+        init: Arg,
+        memory: u32,
+        length: u32,
+    },
+}
+
+/// What a hidden state records at the end of each step, after every auxiliary is known.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Commit {
+    Previous {
+        x: Arg,
+        memory: u32,
+    },
+    Pipeline {
+        input: Arg,
+        memory: u32,
+        length: u32,
     },
 }
 

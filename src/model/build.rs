@@ -2,6 +2,7 @@
 
 use super::order::topological;
 use super::*;
+use crate::builtins::graph::Table;
 use crate::builtins::{Builtin, Timing};
 use crate::diagnostic::{Diagnostic, closest};
 use crate::syntax::ast::{self, Equation, EquationKind, ExprKind, Listing, Statement};
@@ -38,20 +39,31 @@ pub fn build(listing: &Listing) -> Result<Built, Vec<Diagnostic>> {
         decls: &decls,
         kinds: &kinds,
         hidden: Vec::new(),
+        generated: Vec::new(),
+        tables: Vec::new(),
         errors,
     };
-    let vars: Vec<Variable> = (0..decls.len())
+    let mut vars: Vec<Variable> = (0..decls.len())
         .filter_map(|v| resolver.variable(v))
         .collect();
     let Resolver {
-        hidden, mut errors, ..
+        hidden,
+        generated,
+        tables,
+        mut errors,
+        ..
     } = resolver;
     if !errors.is_empty() {
         return Err(errors);
     }
+    for var in generated {
+        index.insert(var.name.to_ascii_uppercase(), vars.len());
+        vars.push(var);
+    }
     let mut model = Model {
         vars,
         hidden,
+        tables,
         const_order: Vec::new(),
         aux_order: Vec::new(),
         init_order: Vec::new(),
@@ -70,8 +82,8 @@ pub fn build(listing: &Listing) -> Result<Built, Vec<Diagnostic>> {
 }
 
 /// The equations seen for one name.
-struct Decl<'a> {
-    name: &'a ast::Ident,
+pub(super) struct Decl<'a> {
+    pub(super) name: &'a ast::Ident,
     init: Option<&'a Equation>,
     flow: Option<&'a Equation>,
     value: Option<&'a Equation>,
@@ -158,12 +170,15 @@ fn declare<'a>(
     Ok(())
 }
 
-struct Resolver<'a> {
-    index: &'a HashMap<String, VarId>,
-    decls: &'a [Decl<'a>],
-    kinds: &'a [Option<VarKind>],
-    hidden: Vec<Hidden>,
-    errors: Vec<Diagnostic>,
+pub(super) struct Resolver<'a> {
+    pub(super) index: &'a HashMap<String, VarId>,
+    pub(super) decls: &'a [Decl<'a>],
+    pub(super) kinds: &'a [Option<VarKind>],
+    pub(super) hidden: Vec<Hidden>,
+    /// Variables that builtins create (the stages of delays), numbered after the listing's.
+    pub(super) generated: Vec<Variable>,
+    pub(super) tables: Vec<Table>,
+    pub(super) errors: Vec<Diagnostic>,
 }
 
 impl Resolver<'_> {
@@ -185,6 +200,7 @@ impl Resolver<'_> {
             expr,
             span: defining.span,
             flow,
+            origin: None,
         })
     }
 
@@ -218,7 +234,7 @@ impl Resolver<'_> {
             .collect()
     }
 
-    fn expr(&mut self, e: &ast::Expr, owner: VarId) -> Expr {
+    pub(super) fn expr(&mut self, e: &ast::Expr, owner: VarId) -> Expr {
         match &e.kind {
             ExprKind::Number(n) => Expr::Number(*n),
             ExprKind::Name(name) => self.name(name, e.span),
@@ -229,10 +245,18 @@ impl Resolver<'_> {
                 Box::new(self.expr(b, owner)),
             ),
             ExprKind::Call(f, args) => self.call(f, args, e.span, owner),
+            ExprKind::Table(_) => {
+                self.errors.push(Diagnostic::error(
+                    e.span,
+                    "a table can only be the last argument of GRAPH or GRAPHSTEP",
+                    "not an expression",
+                ));
+                Expr::Number(f64::NAN)
+            }
         }
     }
 
-    fn name(&mut self, name: &str, span: Span) -> Expr {
+    pub(super) fn name(&mut self, name: &str, span: Span) -> Expr {
         let key = name.to_ascii_uppercase();
         if let Some(r) = Reserved::lookup(&key) {
             return Expr::Reserved(r);
@@ -247,7 +271,7 @@ impl Resolver<'_> {
             Diagnostic::error(
                 span,
                 format!("`{name}` is a function, not a variable"),
-                format!("call it with arguments: {}(…)", f.name()),
+                format!("call it with arguments: {}(…)", f.name),
             )
         } else {
             let known = self
@@ -263,78 +287,6 @@ impl Resolver<'_> {
         };
         self.errors.push(diagnostic);
         Expr::Number(f64::NAN)
-    }
-
-    fn call(&mut self, f: &ast::Ident, args: &[ast::Expr], span: Span, owner: VarId) -> Expr {
-        let Some(function) = Builtin::lookup(&f.text) else {
-            self.errors.push(self.unknown_function(f));
-            return Expr::Number(f64::NAN);
-        };
-        let arity = function.arity();
-        if !arity.accepts(args.len()) {
-            self.errors.push(Diagnostic::error(
-                span,
-                format!(
-                    "{} takes {}, found {}",
-                    function.name(),
-                    arity.describe(),
-                    args.len()
-                ),
-                format!("expected {}", arity.describe()),
-            ));
-            return Expr::Number(f64::NAN);
-        }
-        if function == Builtin::Pi {
-            return Expr::Number(std::f64::consts::PI);
-        }
-        let resolved: Vec<Expr> = args.iter().map(|a| self.expr(a, owner)).collect();
-        if function.timing() != Timing::OncePerStep {
-            return Expr::Call(function, resolved);
-        }
-        let order = if function == Builtin::Derivn {
-            self.derivn_order(&args[1])
-        } else {
-            0
-        };
-        self.hidden.push(Hidden {
-            function,
-            args: resolved,
-            order,
-            span,
-            owner,
-        });
-        Expr::Hidden(self.hidden.len() - 1)
-    }
-
-    fn unknown_function(&self, f: &ast::Ident) -> Diagnostic {
-        if let Some(&v) = self.index.get(&f.key()) {
-            let what = self.kinds[v].map_or("variable", VarKind::describe);
-            return Diagnostic::error(
-                f.span,
-                format!("`{}` is a {what}, not a function", f.text),
-                "only builtin functions can be called",
-            );
-        }
-        let label = match closest(&f.text, Builtin::ALL.iter().map(|b| b.name())) {
-            Some(s) => format!("did you mean `{s}`?"),
-            None => "not a builtin function".to_string(),
-        };
-        Diagnostic::error(f.span, format!("unknown function `{}`", f.text), label)
-            .with_note("the builtins are listed in docs/functions.md")
-    }
-
-    fn derivn_order(&mut self, arg: &ast::Expr) -> u32 {
-        match arg.kind {
-            ExprKind::Number(n) if (1.0..=16.0).contains(&n) && n.fract() == 0.0 => n as u32,
-            _ => {
-                self.errors.push(Diagnostic::error(
-                    arg.span,
-                    "the order of DERIVN must be a whole number from 1 to 16",
-                    "expected a literal such as 1 or 2",
-                ));
-                1
-            }
-        }
     }
 }
 
@@ -408,6 +360,7 @@ fn varying_part(model: &Model, e: &Expr) -> Option<String> {
                 .then(|| format!("`{}` (a {})", var.name, var.kind.describe()))
         }
         Expr::Hidden(h) => Some(model.hidden[*h].function.name().to_string()),
+        Expr::Graph { x, .. } => varying_part(model, x),
         Expr::Call(f, _) if f.timing() != Timing::Pure => Some(f.name().to_string()),
         Expr::Call(_, args) => args.iter().find_map(|a| varying_part(model, a)),
         Expr::Unary(_, a) => varying_part(model, a),

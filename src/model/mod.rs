@@ -1,6 +1,7 @@
 //! The resolved model: symbol table, variable kinds, resolved expressions and evaluation orders.
 
 pub mod build;
+mod calls;
 mod order;
 pub mod settings;
 
@@ -8,6 +9,7 @@ pub use build::build;
 pub use settings::{FileSettings, Method};
 
 use crate::builtins::Builtin;
+use crate::builtins::graph::Table;
 use crate::diagnostic::Span;
 use crate::syntax::ast::{BinaryOp, UnaryOp};
 use std::collections::{HashMap, HashSet};
@@ -66,6 +68,12 @@ pub enum Expr {
     /// A builtin that holds no state (PULSE and DERIVN become `Hidden`).
     Call(Builtin, Vec<Expr>),
     Hidden(HiddenId),
+    /// GRAPH (interpolating) or GRAPHSTEP over one of the model's tables.
+    Graph {
+        x: Box<Expr>,
+        table: usize,
+        step: bool,
+    },
 }
 
 impl Expr {
@@ -81,6 +89,7 @@ impl Expr {
                 b.visit_refs(f);
             }
             Expr::Call(_, args) => args.iter().for_each(|a| a.visit_refs(f)),
+            Expr::Graph { x, .. } => x.visit_refs(f),
         }
     }
 }
@@ -111,6 +120,9 @@ pub struct Variable {
     pub span: Span,
     /// Levels only: the flow's terms and the `flow` equation's span.
     pub flow: Option<(Vec<FlowTerm>, Span)>,
+    /// For a variable a builtin created (a delay's stage): the variable whose equation holds
+    /// the call, and the function.
+    pub origin: Option<(VarId, Builtin)>,
 }
 
 impl Variable {
@@ -129,22 +141,44 @@ impl Variable {
     }
 }
 
-/// A once-per-step builtin call (PULSE, DERIVN), lifted out of its equation into a state.
+/// A once-per-step builtin call (PULSE, DERIVN, noise, PREVIOUS, INITIAL, DELAYPPL), lifted
+/// out of its equation into a state.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Hidden {
     pub function: Builtin,
+    /// In the canonical order; for PREVIOUS and DELAYPPL the first is the recorded input.
     pub args: Vec<Expr>,
     /// DERIVN's order; 0 for others.
     pub order: u32,
+    /// RANDOM's and NORMAL's explicit seed.
+    pub seed: Option<f64>,
     pub span: Span,
     /// The variable whose equation holds the call.
     pub owner: VarId,
+}
+
+impl Hidden {
+    /// The input recorded at the end of each step, which the value does not depend on: it is
+    /// the previous step's (PREVIOUS) or an earlier one's (DELAYPPL), so it breaks cycles.
+    pub fn recorded(&self) -> Option<&Expr> {
+        matches!(self.function, Builtin::Previous | Builtin::DelayPpl).then(|| &self.args[0])
+    }
+
+    /// The arguments the current value depends on.
+    pub fn inputs(&self) -> &[Expr] {
+        match self.recorded() {
+            Some(_) => &self.args[1..],
+            None => &self.args,
+        }
+    }
 }
 
 #[derive(Debug, Clone)]
 pub struct Model {
     pub vars: Vec<Variable>,
     pub hidden: Vec<Hidden>,
+    /// GRAPH tables, by index.
+    pub tables: Vec<Table>,
     /// Constants, each after those it uses.
     pub const_order: Vec<VarId>,
     /// Auxiliaries and hidden states, each after those it uses.
@@ -166,6 +200,11 @@ impl Model {
         self.of_kind(VarKind::Level)
     }
 
+    /// The variables the listing defines (not the stages that builtins create).
+    pub fn listed(&self) -> impl Iterator<Item = VarId> + '_ {
+        (0..self.vars.len()).filter(move |&v| self.vars[v].origin.is_none())
+    }
+
     pub fn of_kind(&self, kind: VarKind) -> impl Iterator<Item = VarId> + '_ {
         (0..self.vars.len()).filter(move |&v| self.vars[v].kind == kind)
     }
@@ -182,7 +221,7 @@ impl Model {
         match r {
             Ref::Var(v) => self.vars[v].expr.visit_refs(&mut push),
             Ref::Hidden(h) => self.hidden[h]
-                .args
+                .inputs()
                 .iter()
                 .for_each(|a| a.visit_refs(&mut push)),
         }
@@ -204,7 +243,8 @@ impl Model {
         while let Some(r) = stack.pop() {
             let computed = matches!(r, Ref::Hidden(_))
                 || matches!(r, Ref::Var(v) if self.vars[v].kind == VarKind::Aux);
-            if computed && needed.insert(r) {
+            // A hidden state holds its value through the stages: what it reads is not needed.
+            if computed && needed.insert(r) && matches!(r, Ref::Var(_)) {
                 stack.extend(self.reads(r));
             }
         }

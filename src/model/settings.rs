@@ -43,9 +43,10 @@ pub struct FileSettings {
     pub dt: Option<f64>,
     pub method: Option<Method>,
     pub save_every: Option<f64>,
+    pub seed: Option<u64>,
 }
 
-const KEYS: [&str; 5] = ["start", "stop", "dt", "method", "save_every"];
+const KEYS: [&str; 6] = ["start", "stop", "dt", "method", "save_every", "seed"];
 
 impl FileSettings {
     /// Applies one `key = value`; later lines win over earlier ones.
@@ -65,6 +66,17 @@ impl FileSettings {
             "stop" => self.stop = Some(number()?),
             "dt" => self.dt = Some(number()?),
             "save_every" => self.save_every = Some(number()?),
+            "seed" => {
+                let n = number()?;
+                if n < 0.0 || n.fract() != 0.0 || n >= 2f64.powi(53) {
+                    return Err(Diagnostic::error(
+                        value_span,
+                        format!("seed must be a whole number from 0 to 2^53, found {n}"),
+                        "expected a whole number",
+                    ));
+                }
+                self.seed = Some(n as u64);
+            }
             "method" => {
                 let word = match &setting.value {
                     SettingValue::Word(w) => w.as_str(),

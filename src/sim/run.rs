@@ -1,9 +1,11 @@
 //! The step loop: initial values, auxiliaries at each step, rows to the sink, errors on NaN.
 
+use super::hidden::Memory;
 use super::integrate::Stages;
 use super::settings::{RunSettings, TimeGrid};
-use crate::builtins;
-use crate::eval::compile::{Code, CompiledKind, CompiledOp, compile, compile_op};
+use crate::eval::compile::{
+    Code, CompiledCommit, CompiledKind, CompiledOp, Tree, compile, compile_commit, compile_op,
+};
 use crate::eval::{Lowered, Op, Slot, TIME_SLOT};
 use crate::model::{Method, VarId};
 use crate::output::Sink;
@@ -63,6 +65,7 @@ pub(super) struct Program {
     init: Vec<CompiledOp>,
     step: Vec<CompiledOp>,
     pub(super) stage: Vec<CompiledOp>,
+    pub(super) commits: Vec<CompiledCommit>,
     pub(super) rates: Vec<(Code, VarId)>,
     pub(super) first_level: usize,
     pub(super) level_count: usize,
@@ -70,19 +73,24 @@ pub(super) struct Program {
 
 impl Program {
     fn new(lowered: &Lowered) -> Program {
-        let ops = |ops: &[Op]| {
-            ops.iter()
-                .map(|op| compile_op(&lowered.nodes, op))
-                .collect()
+        let tree = Tree {
+            nodes: &lowered.nodes,
+            tables: &lowered.tables,
         };
+        let ops = |ops: &[Op]| ops.iter().map(|op| compile_op(&tree, op)).collect();
         Program {
             init: ops(&lowered.init_ops),
             step: ops(&lowered.step_ops),
             stage: ops(&lowered.stage_ops),
+            commits: lowered
+                .commit_ops
+                .iter()
+                .map(|c| compile_commit(&tree, c))
+                .collect(),
             rates: lowered
                 .rates
                 .iter()
-                .map(|&(rate, var)| (compile(&lowered.nodes, rate), var))
+                .map(|&(rate, var)| (compile(&tree, rate), var))
                 .collect(),
             first_level: lowered.layout.first_level,
             level_count: lowered.layout.level_count,
@@ -96,7 +104,8 @@ pub struct Simulation<'p> {
     pub(super) grid: TimeGrid,
     pub(super) method: Method,
     pub(super) values: Vec<f64>,
-    history: Vec<f64>,
+    pub(super) history: Vec<f64>,
+    pub(super) seed: u64,
     pub(super) stages: Stages,
     outputs: Vec<Slot>,
     columns: Vec<String>,
@@ -120,6 +129,7 @@ impl<'p> Simulation<'p> {
             method: settings.method,
             values: lowered.initial.clone(),
             history: vec![0.0; lowered.history_len],
+            seed: settings.seed,
             stages: Stages::new(levels),
             row: vec![0.0; outputs.len()],
             outputs,
@@ -140,6 +150,7 @@ impl<'p> Simulation<'p> {
         for n in 0..=grid.steps {
             self.set_time(n as f64);
             self.run_ops(Ops::Step, Phase::StepStart(n))?;
+            self.commit(n);
             if n % grid.save_stride == 0 {
                 self.emit(sink)?;
             }
@@ -180,34 +191,15 @@ impl<'p> Simulation<'p> {
             Ops::Step => &self.program.step,
             Ops::Stage => &self.program.stage,
         };
+        let mut memory = Memory {
+            history: &mut self.history,
+            dt: self.grid.dt,
+            seed: self.seed,
+        };
         for op in ops {
-            let values = &self.values;
             let value = match &op.kind {
-                CompiledKind::Eval(code) => code.eval(values),
-                CompiledKind::Pulse {
-                    volume,
-                    first,
-                    interval,
-                } => builtins::pulse(
-                    volume.eval(values),
-                    first.eval(values),
-                    interval.eval(values),
-                    values[TIME_SLOT as usize],
-                    self.grid.dt,
-                ),
-                CompiledKind::Derivn {
-                    arg,
-                    order,
-                    history,
-                } => {
-                    let x = arg.eval(values);
-                    let memory = &mut self.history[*history..][..*order];
-                    match phase {
-                        Phase::Init => 0.0,
-                        Phase::StepStart(n) => backward_difference(x, memory, n, self.grid.dt),
-                        Phase::Stage => unreachable!("stage programs hold no once-per-step states"),
-                    }
-                }
+                CompiledKind::Eval(code) => code.eval(&self.values),
+                hidden => memory.value(hidden, phase, &self.values),
             };
             if !value.is_finite() {
                 return Err(self.not_finite(op.var, Quantity::Value, value));
@@ -224,35 +216,5 @@ impl<'p> Simulation<'p> {
             time: self.time(),
             value,
         }
-    }
-}
-
-/// The `memory.len()`-th backward difference of `x` at step `n`, remembering this step's
-/// differences of every lower order in `memory`. Order k is 0 until k steps have passed.
-fn backward_difference(x: f64, memory: &mut [f64], n: u64, dt: f64) -> f64 {
-    let mut difference = x;
-    for (k, previous) in memory.iter_mut().enumerate() {
-        let next = if n > k as u64 {
-            (difference - *previous) / dt
-        } else {
-            0.0
-        };
-        *previous = difference;
-        difference = next;
-    }
-    difference
-}
-
-#[cfg(test)]
-mod tests {
-    use super::backward_difference;
-
-    #[test]
-    fn second_difference_of_a_square_is_two() {
-        let mut memory = [0.0; 2];
-        let d: Vec<f64> = (0..5u64)
-            .map(|n| backward_difference((n * n) as f64, &mut memory, n, 1.0))
-            .collect();
-        assert_eq!(d, vec![0.0, 0.0, 2.0, 2.0, 2.0]);
     }
 }

@@ -2,6 +2,9 @@
 
 use crate::model::{FileSettings, Method};
 
+/// The noise seed when neither the listing nor the command line gives one.
+pub const DEFAULT_SEED: u64 = 1;
+
 /// Settings given outside the listing (command line, REPL); `None` keeps the listing's.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct SettingsOverride {
@@ -10,6 +13,7 @@ pub struct SettingsOverride {
     pub dt: Option<f64>,
     pub method: Option<Method>,
     pub save_every: Option<f64>,
+    pub seed: Option<u64>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -20,6 +24,8 @@ pub struct RunSettings {
     pub method: Method,
     /// Time between saved rows.
     pub save_every: f64,
+    /// Seeds the noise of calls that give no seed of their own.
+    pub seed: u64,
 }
 
 impl RunSettings {
@@ -41,6 +47,7 @@ impl RunSettings {
             dt,
             method: over.method.or(file.method).unwrap_or_default(),
             save_every: over.save_every.or(file.save_every).unwrap_or(dt),
+            seed: over.seed.or(file.seed).unwrap_or(DEFAULT_SEED),
         };
         settings.grid()?;
         Ok(settings)
@@ -131,6 +138,7 @@ mod tests {
             dt,
             method: Method::Euler,
             save_every,
+            seed: DEFAULT_SEED,
         }
     }
 

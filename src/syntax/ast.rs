@@ -81,6 +81,15 @@ pub enum ExprKind {
     Unary(UnaryOp, Box<Expr>),
     Binary(BinaryOp, Box<Expr>, Box<Expr>),
     Call(Ident, Vec<Expr>),
+    /// `[a, b, ...]` or `{a, b, ...}`: a graph table.
+    Table(Vec<TableItem>),
+}
+
+/// An entry of a graph table: a y value, or an `(x, y)` point.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TableItem {
+    Value(Expr),
+    Point(Expr, Expr),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -179,13 +179,39 @@ fn primary(pair: Pair<Rule>) -> Result<Expr, Diagnostic> {
         Rule::call => {
             let mut inner = pair.into_inner();
             let name = ident(inner.next().expect("function name"));
-            let args = inner.map(expr).collect::<Result<_, _>>()?;
+            let args = inner.map(argument).collect::<Result<_, _>>()?;
             ExprKind::Call(name, args)
         }
         Rule::expr => return expr(pair).map(|e| Expr { span, ..e }),
         rule => unreachable!("grammar yields no primary {rule:?}"),
     };
     Ok(Expr { kind, span })
+}
+
+/// A call's argument: an expression, or a graph table.
+fn argument(pair: Pair<Rule>) -> Result<Expr, Diagnostic> {
+    if pair.as_rule() != Rule::table {
+        return expr(pair);
+    }
+    let span = span_of(&pair);
+    let items = pair
+        .into_inner()
+        .map(table_item)
+        .collect::<Result<_, _>>()?;
+    Ok(Expr {
+        kind: ExprKind::Table(items),
+        span,
+    })
+}
+
+fn table_item(pair: Pair<Rule>) -> Result<TableItem, Diagnostic> {
+    if pair.as_rule() == Rule::point {
+        let mut inner = pair.into_inner();
+        let x = expr(inner.next().expect("point x"))?;
+        let y = expr(inner.next().expect("point y"))?;
+        return Ok(TableItem::Point(x, y));
+    }
+    expr(pair).map(TableItem::Value)
 }
 
 /// Turns pest's rule lists into a sentence a modeller can read.
@@ -278,6 +304,7 @@ fn rule_words(rule: Rule) -> &'static str {
         | Rule::and
         | Rule::or => "an operator",
         Rule::setting => "a setting `key = value`",
+        Rule::table | Rule::point => "a table",
         _ => "valid syntax",
     }
 }
@@ -296,6 +323,17 @@ mod tests {
                 "{}[{}]",
                 f.text,
                 args.iter().map(show).collect::<Vec<_>>().join(",")
+            ),
+            ExprKind::Table(items) => format!(
+                "<{}>",
+                items
+                    .iter()
+                    .map(|i| match i {
+                        TableItem::Value(v) => show(v),
+                        TableItem::Point(x, y) => format!("({},{})", show(x), show(y)),
+                    })
+                    .collect::<Vec<_>>()
+                    .join(",")
             ),
         }
     }
@@ -327,6 +365,15 @@ mod tests {
         assert_eq!(shown("PULSE\n(.3,60,160)"), "PULSE[0.3,60,160]");
         assert_eq!(shown("a <> b"), "(Ne a b)");
         assert_eq!(shown("1e-3 + 2.5E+2 + 5."), "(Add (Add 0.001 250) 5)");
+        assert_eq!(
+            shown("GRAPH(X, 0, 1, [1, -2, 3])"),
+            "GRAPH[X,0,1,<1,(Neg 2),3>]"
+        );
+        assert_eq!(shown("GRAPH(X, {1, 2})"), "GRAPH[X,<1,2>]");
+        assert_eq!(
+            shown("GRAPH(X, [(0, 1), (2.5, 3)])"),
+            "GRAPH[X,<(0,1),(2.5,3)>]"
+        );
     }
 
     #[test]
