@@ -7,6 +7,7 @@ mod builtins;
 mod cli;
 mod failures;
 mod golden;
+mod library;
 mod reference;
 mod support;
 
