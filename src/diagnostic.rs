@@ -78,7 +78,8 @@ impl Diagnostic {
 /// Suggests the known name closest to `wanted`, if one is close enough to be a likely typo.
 pub fn closest<'a>(wanted: &str, known: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
     let wanted = wanted.to_ascii_uppercase();
-    let limit = (wanted.len() / 3).max(1);
+    // One edit in three characters; names of one or two characters match only by case.
+    let limit = wanted.len() / 3;
     known
         .into_iter()
         .map(|k| (strsim::osa_distance(&wanted, &k.to_ascii_uppercase()), k))

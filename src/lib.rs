@@ -114,23 +114,39 @@ impl Session {
         }
     }
 
-    /// The settings a request would run with.
+    /// The settings a request would run with. A bad value is the listing's fault when it
+    /// comes from its `settings` line (shown there), the command line's when it was passed.
     pub fn settings(&self, request: &RunRequest) -> Result<RunSettings, Failure> {
-        RunSettings::resolve(&self.model.settings, &request.settings).map_err(Failure::Other)
+        RunSettings::resolve(&self.model.settings, &request.settings).map_err(|e| {
+            let file_span = e.key.and_then(|k| self.model.settings.span_of(k));
+            match (e.key, file_span) {
+                _ if e.missing => Failure::Other(e.message),
+                (Some(key), _) if request.settings.overrides(key) => Failure::Usage(e.message),
+                (Some(_), Some(span)) => {
+                    Failure::Model(vec![Diagnostic::error(span, e.message, "set here")])
+                }
+                _ => Failure::Other(e.message),
+            }
+        })
     }
 
-    /// Runs the model as requested, sending rows to `sink`.
-    pub fn run<S: Sink + ?Sized>(&self, request: &RunRequest, sink: &mut S) -> Result<(), Failure> {
+    /// Lowers the model for a request: constants computed, expressions on slots.
+    pub fn lower(&self, request: &RunRequest) -> Result<(Lowered, RunSettings), Failure> {
         let settings = self.settings(request)?;
         let overrides = self.overrides(&request.set)?;
-        let (slots, columns) = self.outputs(request.vars.as_deref())?;
         let fixed = Fixed {
             start: settings.start,
             stop: settings.stop,
             dt: settings.dt,
         };
-        let lowered =
-            eval::lower(&self.model, fixed, &overrides).map_err(|d| Failure::Model(vec![d]))?;
+        let lowered = eval::lower(&self.model, fixed, &overrides).map_err(Failure::Model)?;
+        Ok((lowered, settings))
+    }
+
+    /// Runs the model as requested, sending rows to `sink`.
+    pub fn run<S: Sink + ?Sized>(&self, request: &RunRequest, sink: &mut S) -> Result<(), Failure> {
+        let (slots, columns) = self.outputs(request.vars.as_deref())?;
+        let (lowered, settings) = self.lower(request)?;
         let slots = slots
             .into_iter()
             .map(|v| lowered.layout.var_slot[v])

@@ -32,6 +32,7 @@ enum Command {
 }
 
 #[derive(clap::Args)]
+#[command(allow_negative_numbers = true)]
 struct RunArgs {
     /// The listing (*.lst)
     file: String,
@@ -39,7 +40,7 @@ struct RunArgs {
     #[arg(short, long)]
     output: Option<PathBuf>,
     /// Comma-separated variables to save (default: every level and auxiliary)
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', value_parser = trimmed)]
     vars: Option<Vec<String>>,
     #[arg(long)]
     start: Option<f64>,
@@ -61,6 +62,10 @@ struct RunArgs {
     set: Vec<(String, f64)>,
 }
 
+fn trimmed(s: &str) -> Result<String, String> {
+    Ok(s.trim().to_string())
+}
+
 fn parse_method(s: &str) -> Result<Method, String> {
     Method::parse(s).ok_or_else(|| format!("expected one of {}", Method::NAMES.join(", ")))
 }
@@ -72,15 +77,31 @@ fn parse_assignment(s: &str) -> Result<(String, f64), String> {
     let value: f64 = value
         .trim()
         .parse()
-        .map_err(|_| format!("`{}` is not a number", value.trim()))?;
+        .ok()
+        .filter(|v: &f64| v.is_finite())
+        .ok_or_else(|| format!("`{}` is not a finite number", value.trim()))?;
     Ok((name.trim().to_string(), value))
 }
 
+/// Deeply nested listings (long sums, many parentheses) recurse deeply in every stage; a
+/// large stack makes that a non-event rather than a crash.
+const STACK_BYTES: usize = 1 << 30;
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let outcome = match cli.command {
-        Command::Check { file } => check(&file),
-        Command::Run(args) => run(args),
+    let worker = std::thread::Builder::new()
+        .stack_size(STACK_BYTES)
+        .spawn(move || match cli.command {
+            Command::Check { file } => check(&file),
+            Command::Run(args) => run(args),
+        });
+    let outcome = match worker.map(|w| w.join()) {
+        Ok(Ok(outcome)) => outcome,
+        Ok(Err(panic)) => std::panic::resume_unwind(panic),
+        Err(e) => {
+            eprintln!("error: cannot start the worker thread: {e}");
+            return ExitCode::FAILURE;
+        }
     };
     match outcome {
         Ok(()) => ExitCode::SUCCESS,
@@ -110,8 +131,8 @@ fn check(file: &str) -> Outcome {
             .count()
     };
     use stockflow::model::VarKind::*;
-    println!(
-        "{file}: ok: {} levels, {} auxiliaries, {} constants",
+    let mut lines = format!(
+        "{file}: ok: {} levels, {} auxiliaries, {} constants\n",
         count(Level),
         count(Aux),
         count(Const)
@@ -122,8 +143,8 @@ fn check(file: &str) -> Outcome {
         .map(|v| model.vars[v].name.as_str())
         .collect();
     if !stages.is_empty() {
-        println!(
-            "hidden levels (delays, smoothing, TREND): {}",
+        lines += &format!(
+            "hidden levels (delays, smoothing, TREND): {}\n",
             stages.join(", ")
         );
     }
@@ -131,21 +152,33 @@ fn check(file: &str) -> Outcome {
         let states: Vec<String> = (0..model.hidden.len())
             .map(|h| model.describe(stockflow::model::Ref::Hidden(h)))
             .collect();
-        println!("once-per-step states: {}", states.join(", "));
+        lines += &format!("once-per-step states: {}\n", states.join(", "));
     }
-    match session.settings(&RunRequest::default()) {
-        Ok(s) => println!(
-            "settings: start {}, stop {}, dt {}, method {}, save every {}",
+    let summary = match session.lower(&RunRequest::default()) {
+        Ok((_, s)) => format!(
+            "settings: start {}, stop {}, dt {}, method {}, save every {}\n",
             s.start,
             s.stop,
             s.dt,
             s.method.name(),
             s.save_every
         ),
-        Err(Failure::Other(m)) => println!("settings: incomplete: {m}"),
+        // A listing may leave stop and dt to the command line.
+        Err(Failure::Other(m)) => format!("settings: incomplete: {m}\n"),
         Err(other) => return Err(Failed::new(session.source, other)),
-    }
+    };
+    print_stdout(&format!("{lines}{summary}"));
     Ok(())
+}
+
+/// Prints to stdout; a reader that has gone (`| head`) is not an error.
+fn print_stdout(text: &str) {
+    let mut out = io::stdout().lock();
+    if let Err(e) = out.write_all(text.as_bytes()).and_then(|()| out.flush())
+        && e.kind() != io::ErrorKind::BrokenPipe
+    {
+        eprintln!("error: cannot write output: {e}");
+    }
 }
 
 fn run(args: RunArgs) -> Outcome {

@@ -46,14 +46,20 @@ impl Source {
             Severity::Error => "error",
             Severity::Warning => "warning",
         };
-        let (line, col) = self.line_col(diagnostic.span.start);
+        // An error at the very end points just past the last text, not at an empty line.
+        let start = diagnostic
+            .span
+            .start
+            .min(self.text.trim_end().len().max(1).min(self.text.len()));
+        let (line, col) = self.line_col(start);
         let text = self.line_text(line);
         let gutter = line.to_string().len();
         let pad = " ".repeat(gutter);
         // A span that runs onto later lines is underlined to the end of its first line.
         let first_line_end = text.chars().count() + 1;
-        let (_, end_col) = self.line_col(diagnostic.span.end);
-        let end_col = if self.line_col(diagnostic.span.end).0 == line {
+        let end = diagnostic.span.end.max(start);
+        let (_, end_col) = self.line_col(end);
+        let end_col = if self.line_col(end).0 == line {
             end_col
         } else {
             first_line_end

@@ -45,7 +45,30 @@ pub fn pulse(volume: f64, first: f64, interval: f64, time: f64, dt: f64) -> f64 
     } else {
         f64::from(u8::from(lo <= first && first < hi))
     };
-    events * volume / dt
+    // No event means 0 even for a volume that is not finite.
+    if events == 0.0 {
+        0.0
+    } else {
+        events * volume / dt
+    }
+}
+
+/// MIN and MAX of two values; a NaN argument gives NaN (and stops the run), where
+/// `f64::min` would quietly return the other argument.
+pub fn min(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.min(b)
+    }
+}
+
+pub fn max(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
+    }
 }
 
 /// How many of `first + k*interval` (k = 0, 1, ...) lie strictly before `t`.

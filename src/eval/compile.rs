@@ -193,8 +193,8 @@ fn closure(tree: &Tree, node: &Node) -> Closure {
         Node::Le(a, b) => binary(tree, a, b, |x, y| truth(x <= y)),
         Node::Gt(a, b) => binary(tree, a, b, |x, y| truth(x > y)),
         Node::Ge(a, b) => binary(tree, a, b, |x, y| truth(x >= y)),
-        Node::Min(a, b) => binary(tree, a, b, f64::min),
-        Node::Max(a, b) => binary(tree, a, b, f64::max),
+        Node::Min(a, b) => binary(tree, a, b, builtins::min),
+        Node::Max(a, b) => binary(tree, a, b, builtins::max),
         Node::Mod(a, b) => binary(tree, a, b, builtins::modulo),
         // AND, OR and IF evaluate only what they need.
         Node::And(a, b) => {

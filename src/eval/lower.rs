@@ -45,7 +45,7 @@ pub fn lower(
     model: &Model,
     fixed: Fixed,
     overrides: &[(VarId, f64)],
-) -> Result<Lowered, Diagnostic> {
+) -> Result<Lowered, Vec<Diagnostic>> {
     let layout = layout(model);
     let hidden_base = layout.len - model.hidden.len();
     let mut lowerer = Lowerer {
@@ -68,6 +68,7 @@ pub fn lower(
             .find(|(o, _)| *o == v)
             .map(|&(_, x)| x)
     };
+    let mut errors = Vec::new();
     for &c in &model.const_order {
         let var = &model.vars[c];
         let value = match override_of(c) {
@@ -75,7 +76,7 @@ pub fn lower(
             None => lowerer.constant(&var.expr),
         };
         if !value.is_finite() {
-            return Err(Diagnostic::error(
+            errors.push(Diagnostic::error(
                 var.span,
                 format!("const `{}` evaluates to {value}", var.name),
                 "expected a finite number",
@@ -83,7 +84,13 @@ pub fn lower(
         }
         lowerer.fix(layout.var_slot[c], value);
     }
-    lowerer.memory = lowerer.memories(fixed.dt)?;
+    match lowerer.memories(fixed.dt) {
+        Ok(memory) => lowerer.memory = memory,
+        Err(e) => errors.extend(e),
+    }
+    if !errors.is_empty() {
+        return Err(errors);
+    }
     let init_ops = model
         .init_order
         .iter()
@@ -291,23 +298,31 @@ impl Lowerer<'_> {
 
     /// Each hidden state's memory; DELAYPPL's length is its delay in steps, which must be
     /// constant and a whole number of steps.
-    fn memories(&mut self, dt: f64) -> Result<Vec<Memory>, Diagnostic> {
+    fn memories(&mut self, dt: f64) -> Result<Vec<Memory>, Vec<Diagnostic>> {
         let mut offset = 0;
         let mut out = Vec::new();
+        let mut errors = Vec::new();
         for hidden in &self.model.hidden {
             let (len, steps) = match hidden.function {
                 Builtin::Derivn => (hidden.order, 0),
                 Builtin::Previous | Builtin::Initial => (1, 0),
-                Builtin::DelayPpl => {
-                    let steps = self.pipeline_steps(hidden, dt)?;
-                    (steps + 1, steps)
-                }
+                Builtin::DelayPpl => match self.pipeline_steps(hidden, dt) {
+                    Ok(steps) => (steps + 1, steps),
+                    Err(e) => {
+                        errors.push(e);
+                        (0, 0)
+                    }
+                },
                 _ => (0, 0),
             };
             out.push(Memory { offset, len, steps });
             offset += len;
         }
-        Ok(out)
+        if errors.is_empty() {
+            Ok(out)
+        } else {
+            Err(errors)
+        }
     }
 
     fn pipeline_steps(

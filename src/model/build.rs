@@ -77,7 +77,14 @@ pub fn build(listing: &Listing) -> Result<Built, Vec<Diagnostic>> {
     if !errors.is_empty() {
         return Err(errors);
     }
-    let warnings = unused_consts(&model);
+    let mut warnings = unused_consts(&model);
+    if model.vars.is_empty() {
+        warnings.push(Diagnostic::warning(
+            Span::default(),
+            "the listing defines no equations",
+            "expected `init`, `flow`, `aux` or `const` equations",
+        ));
+    }
     Ok(Built { model, warnings })
 }
 
@@ -323,6 +330,11 @@ fn strip_dt(e: &ast::Expr) -> Option<ast::Expr> {
             (None, Some(b)) => rebuild(ExprKind::Binary(BinaryOp::Mul, a.clone(), Box::new(b))),
             (None, None) => None,
         },
+        // 2*(dt*A + dt*B): a sum whose every term has a dt is itself a dt-term.
+        ExprKind::Binary(op @ (BinaryOp::Add | BinaryOp::Sub), a, b) => {
+            let (a, b) = (strip_dt(a)?, strip_dt(b)?);
+            rebuild(ExprKind::Binary(*op, Box::new(a), Box::new(b)))
+        }
         ExprKind::Binary(BinaryOp::Div, a, b) => strip_dt(a)
             .and_then(|a| rebuild(ExprKind::Binary(BinaryOp::Div, Box::new(a), b.clone()))),
         ExprKind::Unary(op @ (UnaryOp::Neg | UnaryOp::Plus), a) => {
@@ -357,7 +369,7 @@ fn varying_part(model: &Model, e: &Expr) -> Option<String> {
         Expr::Var(v) => {
             let var = &model.vars[*v];
             (var.kind != VarKind::Const)
-                .then(|| format!("`{}` (a {})", var.name, var.kind.describe()))
+                .then(|| format!("`{}` ({})", var.name, var.kind.with_article()))
         }
         Expr::Hidden(h) => Some(model.hidden[*h].function.name().to_string()),
         Expr::Graph { x, .. } => varying_part(model, x),

@@ -58,10 +58,10 @@ impl Resolver<'_> {
 
     fn unknown_function(&self, f: &ast::Ident) -> Diagnostic {
         if let Some(&v) = self.index.get(&f.key()) {
-            let what = self.kinds[v].map_or("variable", VarKind::describe);
+            let what = self.kinds[v].map_or("a variable", VarKind::with_article);
             return Diagnostic::error(
                 f.span,
-                format!("`{}` is a {what}, not a function", f.text),
+                format!("`{}` is {what}, not a function", f.text),
                 "only builtin functions can be called",
             );
         }

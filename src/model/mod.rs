@@ -32,6 +32,14 @@ impl VarKind {
             VarKind::Aux => "auxiliary",
         }
     }
+
+    pub fn with_article(self) -> &'static str {
+        match self {
+            VarKind::Const => "a constant",
+            VarKind::Level => "a level",
+            VarKind::Aux => "an auxiliary",
+        }
+    }
 }
 
 /// Names with a fixed meaning that no equation may define.

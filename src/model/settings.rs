@@ -1,6 +1,6 @@
 //! Run settings written in a listing (`settings stop = 200, dt = 0.01, ...`).
 
-use crate::diagnostic::{Diagnostic, closest};
+use crate::diagnostic::{Diagnostic, Span, closest};
 use crate::syntax::ast::{Setting, SettingValue};
 
 /// Integration method.
@@ -44,11 +44,18 @@ pub struct FileSettings {
     pub method: Option<Method>,
     pub save_every: Option<f64>,
     pub seed: Option<u64>,
+    /// Where each key was last set, for messages about its value.
+    pub spans: Vec<(&'static str, Span)>,
 }
 
 const KEYS: [&str; 6] = ["start", "stop", "dt", "method", "save_every", "seed"];
 
 impl FileSettings {
+    /// Where the listing set `key`.
+    pub fn span_of(&self, key: &str) -> Option<Span> {
+        self.spans.iter().find(|(k, _)| *k == key).map(|&(_, s)| s)
+    }
+
     /// Applies one `key = value`; later lines win over earlier ones.
     pub fn apply(&mut self, setting: &Setting) -> Result<(), Diagnostic> {
         let key = setting.key.text.to_ascii_lowercase();
@@ -61,6 +68,10 @@ impl FileSettings {
                 "expected a number",
             )),
         };
+        if let Some(known) = KEYS.iter().find(|k| **k == key) {
+            self.spans.retain(|(k, _)| k != known);
+            self.spans.push((known, value_span));
+        }
         match key.as_str() {
             "start" => self.start = Some(number()?),
             "stop" => self.stop = Some(number()?),
@@ -79,9 +90,10 @@ impl FileSettings {
             }
             "method" => {
                 let word = match &setting.value {
-                    SettingValue::Word(w) => w.as_str(),
-                    SettingValue::Number(_) => "",
+                    SettingValue::Word(w) => w.clone(),
+                    SettingValue::Number(n) => n.to_string(),
                 };
+                let word = word.as_str();
                 self.method = Some(Method::parse(word).ok_or_else(|| {
                     Diagnostic::error(
                         value_span,

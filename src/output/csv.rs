@@ -69,18 +69,30 @@ pub struct AtomicFile {
 
 impl AtomicFile {
     pub fn create(path: &Path) -> io::Result<Self> {
+        // Writing "through" a symbolic link replaces the file it points to, not the link.
+        let path = match path.is_symlink() {
+            true => std::fs::canonicalize(path)?,
+            false => path.to_path_buf(),
+        };
         let dir = match path.parent() {
             Some(p) if !p.as_os_str().is_empty() => p,
             _ => Path::new("."),
         };
-        let temp = tempfile::Builder::new()
-            .prefix(".stockflow-")
-            .suffix(".partial")
-            .tempfile_in(dir)?;
-        Ok(AtomicFile {
-            path: path.to_path_buf(),
-            temp,
-        })
+        let mut builder = tempfile::Builder::new();
+        builder.prefix(".stockflow-").suffix(".partial");
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            // tempfile's default is 0600; the process umask still applies to this, as it
+            // does to any file a program creates.
+            builder.permissions(std::fs::Permissions::from_mode(0o666));
+        }
+        let temp = builder.tempfile_in(dir)?;
+        // A replaced file keeps its permissions; a new one gets the usual 0666 less umask.
+        if let Ok(existing) = std::fs::metadata(&path) {
+            std::fs::set_permissions(temp.path(), existing.permissions())?;
+        }
+        Ok(AtomicFile { path, temp })
     }
 
     pub fn writer(&self) -> io::Result<BufWriter<File>> {

@@ -6,4 +6,4 @@ mod run;
 pub mod settings;
 
 pub use run::{Quantity, RunError, Simulation};
-pub use settings::{RunSettings, SettingsOverride, TimeGrid};
+pub use settings::{RunSettings, SettingsError, SettingsOverride, TimeGrid};

@@ -120,7 +120,7 @@ impl<'p> Simulation<'p> {
         outputs: Vec<Slot>,
         columns: Vec<String>,
     ) -> Result<Self, String> {
-        let grid = settings.grid()?;
+        let grid = settings.grid().map_err(|e| e.message)?;
         let levels = lowered.layout.level_count;
         Ok(Simulation {
             lowered,
@@ -151,7 +151,8 @@ impl<'p> Simulation<'p> {
             self.set_time(n as f64);
             self.run_ops(Ops::Step, Phase::StepStart(n))?;
             self.commit(n);
-            if n % grid.save_stride == 0 {
+            // Every save interval, and the stop time even when it falls between two.
+            if n % grid.save_stride == 0 || n == grid.steps {
                 self.emit(sink)?;
             }
             if n == grid.steps {
@@ -199,7 +200,12 @@ impl<'p> Simulation<'p> {
         for op in ops {
             let value = match &op.kind {
                 CompiledKind::Eval(code) => code.eval(&self.values),
-                hidden => memory.value(hidden, phase, &self.values),
+                // A hidden state is checked where it is used: it may sit in an IF branch
+                // that is not taken (IF(X > 0, DERIVN(LN(X), 1), 0)).
+                hidden => {
+                    self.values[op.target] = memory.value(hidden, phase, &self.values);
+                    continue;
+                }
             };
             if !value.is_finite() {
                 return Err(self.not_finite(op.var, Quantity::Value, value));

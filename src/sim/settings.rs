@@ -30,9 +30,16 @@ pub struct RunSettings {
 
 impl RunSettings {
     /// Merges the listing's settings with overrides; stop and dt must come from one of them.
-    pub fn resolve(file: &FileSettings, over: &SettingsOverride) -> Result<RunSettings, String> {
-        let missing = |what: &str, key: &str, flag: &str| {
-            format!("no {what} given: add `settings {key} = ...` to the listing or pass {flag}")
+    pub fn resolve(
+        file: &FileSettings,
+        over: &SettingsOverride,
+    ) -> Result<RunSettings, SettingsError> {
+        let missing = |what: &str, key: &str, flag: &str| SettingsError {
+            message: format!(
+                "no {what} given: add `settings {key} = ...` to the listing or pass {flag}"
+            ),
+            key: None,
+            missing: true,
         };
         let dt = over
             .dt
@@ -54,7 +61,7 @@ impl RunSettings {
     }
 
     /// The time grid these settings describe, or why they describe none.
-    pub fn grid(&self) -> Result<TimeGrid, String> {
+    pub fn grid(&self) -> Result<TimeGrid, SettingsError> {
         let RunSettings {
             start,
             stop,
@@ -62,35 +69,91 @@ impl RunSettings {
             save_every,
             ..
         } = *self;
-        if !(start.is_finite() && stop.is_finite() && dt.is_finite()) {
-            return Err("start, stop and dt must be finite numbers".into());
+        let fail = |key: &'static str, message: String| {
+            Err(SettingsError {
+                message,
+                key: Some(key),
+                missing: false,
+            })
+        };
+        for (key, value) in [
+            ("start", start),
+            ("stop", stop),
+            ("dt", dt),
+            ("save_every", save_every),
+        ] {
+            if !value.is_finite() {
+                return fail(key, format!("{key} must be a finite number, found {value}"));
+            }
         }
         if dt <= 0.0 {
-            return Err(format!("dt must be positive, found {dt}"));
+            return fail("dt", format!("dt must be positive, found {dt}"));
         }
         if stop < start {
-            return Err(format!("stop time {stop} is before start time {start}"));
+            return fail(
+                "stop",
+                format!("stop time {stop} is before start time {start}"),
+            );
         }
-        let steps = whole_multiple(stop - start, dt).ok_or_else(|| {
-            format!(
-                "stop - start = {} is not a whole number of dt = {dt} steps",
-                stop - start
-            )
-        })?;
-        let save_stride = whole_multiple(save_every, dt)
-            .filter(|&k| k >= 1)
-            .ok_or_else(|| {
-                format!("save interval {save_every} is not a positive multiple of dt = {dt}")
-            })?;
+        let steps = (stop - start) / dt;
+        if steps > MAX_STEPS {
+            return fail(
+                "dt",
+                format!(
+                    "{steps:e} steps of dt = {dt} are more than a run may take ({MAX_STEPS:e})"
+                ),
+            );
+        }
+        let Some(steps) = whole_multiple(stop - start, dt) else {
+            return fail(
+                "dt",
+                format!(
+                    "stop - start = {} is not a whole number of dt = {dt} steps",
+                    stop - start
+                ),
+            );
+        };
+        let Some(save_stride) = whole_multiple(save_every, dt).filter(|&k| k >= 1) else {
+            return fail(
+                "save_every",
+                format!("save interval {save_every} is not a positive multiple of dt = {dt}"),
+            );
+        };
         Ok(TimeGrid::new(start, dt, steps, save_stride))
     }
 }
+
+/// Why settings describe no run, and which setting is to blame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SettingsError {
+    pub message: String,
+    /// The setting at fault (`start`, `stop`, `dt`, `save_every`), where one is.
+    pub key: Option<&'static str>,
+    /// Stop or dt was given nowhere (a listing may leave them to the command line).
+    pub missing: bool,
+}
+
+impl SettingsOverride {
+    /// Whether the setting `key` comes from here rather than from the listing.
+    pub fn overrides(&self, key: &str) -> bool {
+        match key {
+            "start" => self.start.is_some(),
+            "stop" => self.stop.is_some(),
+            "dt" => self.dt.is_some(),
+            "save_every" => self.save_every.is_some(),
+            _ => false,
+        }
+    }
+}
+
+/// The most steps a run may take: beyond this, step counts stop being exact in an f64.
+const MAX_STEPS: f64 = 1e15;
 
 /// `x / unit` when it is a whole number (to 1e-9 relative), else `None`.
 fn whole_multiple(x: f64, unit: f64) -> Option<u64> {
     let k = (x / unit).round();
     let tolerance = 1e-9 * k.max(1.0);
-    (k >= 0.0 && (x / unit - k).abs() <= tolerance && k < 1e15).then_some(k as u64)
+    (k >= 0.0 && (x / unit - k).abs() <= tolerance && k <= MAX_STEPS).then_some(k as u64)
 }
 
 /// The times of a run, `start + n*dt`, computed from `n` and never accumulated.

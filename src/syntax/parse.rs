@@ -78,7 +78,7 @@ fn statement(pair: Pair<Rule>) -> Result<Statement, Diagnostic> {
                 _ => EquationKind::Const,
             };
             let name = ident(inner.next().expect("name"));
-            let expr = expr(inner.next().expect("expression"))?;
+            let expr = expr(inner.nth(1).expect("expression after `=`"))?;
             Ok(Statement::Equation(Equation {
                 kind,
                 name,
@@ -100,9 +100,9 @@ fn setting(pair: Pair<Rule>) -> Result<Setting, Diagnostic> {
     let span = span_of(&pair);
     let mut inner = pair.into_inner();
     let key = ident(inner.next().expect("setting key"));
-    let value_pair = inner.next().expect("setting value");
+    let value_pair = inner.nth(1).expect("setting value after `=`");
     let value = match value_pair.as_rule() {
-        Rule::number => SettingValue::Number(number(&value_pair)?),
+        Rule::signed_number => SettingValue::Number(number(&value_pair)?),
         _ => SettingValue::Word(value_pair.as_str().to_string()),
     };
     Ok(Setting { key, value, span })
@@ -179,10 +179,16 @@ fn primary(pair: Pair<Rule>) -> Result<Expr, Diagnostic> {
         Rule::call => {
             let mut inner = pair.into_inner();
             let name = ident(inner.next().expect("function name"));
-            let args = inner.map(argument).collect::<Result<_, _>>()?;
+            let args = inner
+                .filter(|p| !is_punctuation(p.as_rule()))
+                .map(argument)
+                .collect::<Result<_, _>>()?;
             ExprKind::Call(name, args)
         }
-        Rule::expr => return expr(pair).map(|e| Expr { span, ..e }),
+        Rule::paren => {
+            let inner = pair.into_inner().find(|p| p.as_rule() == Rule::expr);
+            return expr(inner.expect("parenthesised expression")).map(|e| Expr { span, ..e });
+        }
         rule => unreachable!("grammar yields no primary {rule:?}"),
     };
     Ok(Expr { kind, span })
@@ -196,6 +202,7 @@ fn argument(pair: Pair<Rule>) -> Result<Expr, Diagnostic> {
     let span = span_of(&pair);
     let items = pair
         .into_inner()
+        .filter(|p| !is_punctuation(p.as_rule()))
         .map(table_item)
         .collect::<Result<_, _>>()?;
     Ok(Expr {
@@ -204,9 +211,16 @@ fn argument(pair: Pair<Rule>) -> Result<Expr, Diagnostic> {
     })
 }
 
+fn is_punctuation(rule: Rule) -> bool {
+    matches!(
+        rule,
+        Rule::lparen | Rule::rparen | Rule::comma | Rule::assign
+    )
+}
+
 fn table_item(pair: Pair<Rule>) -> Result<TableItem, Diagnostic> {
     if pair.as_rule() == Rule::point {
-        let mut inner = pair.into_inner();
+        let mut inner = pair.into_inner().filter(|p| p.as_rule() == Rule::expr);
         let x = expr(inner.next().expect("point x"))?;
         let y = expr(inner.next().expect("point y"))?;
         return Ok(TableItem::Point(x, y));
@@ -273,6 +287,10 @@ fn expected_words(rules: &[Rule]) -> String {
             words.push(word);
         }
     }
+    // A number, a name or a parenthesis are all ways to start an expression.
+    if words.contains(&"an expression") {
+        words.retain(|w| !matches!(*w, "a number" | "a name" | "`(`"));
+    }
     match words.as_slice() {
         [] => "something else".to_string(),
         [one] => one.to_string(),
@@ -305,6 +323,11 @@ fn rule_words(rule: Rule) -> &'static str {
         | Rule::or => "an operator",
         Rule::setting => "a setting `key = value`",
         Rule::table | Rule::point => "a table",
+        Rule::lparen => "`(`",
+        Rule::rparen => "`)`",
+        Rule::comma => "`,`",
+        Rule::assign => "`=`",
+        Rule::paren => "an expression",
         _ => "valid syntax",
     }
 }
@@ -391,7 +414,7 @@ mod tests {
     fn syntax_errors_say_what_was_expected() {
         let err = parse_listing("aux A = 1 +\naux B = 2").unwrap_err();
         assert_eq!(err.message, "syntax error: unexpected `aux`");
-        assert_eq!(err.label, "expected an expression, a number or a name");
+        assert_eq!(err.label, "expected an expression");
         assert_eq!(err.span.start, 12);
     }
 }

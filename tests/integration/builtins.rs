@@ -213,3 +213,42 @@ fn every_operator_agrees_across_operand_forms() {
         assert_eq!(column(&table, &name)[0], value, "{expr}");
     }
 }
+
+#[test]
+fn once_per_step_functions_in_an_untaken_branch_do_not_stop_the_run() {
+    // The states are updated every step, but a bad value only matters where it is used.
+    let text = "settings stop = 3, dt = 1
+init X = 1
+flow X = -dt*1
+aux A = IF(X > 0, DERIVN(LN(X), 1), 0)
+aux B = IF(X > 0, PULSE(1/X, 10, 0), 0)
+aux C = PULSE(1e309, 5, 0)";
+    let table = run(text);
+    assert_eq!(column(&table, "A"), vec![0.0, 0.0, 0.0, 0.0]);
+    assert_eq!(column(&table, "B"), vec![0.0; 4]);
+    assert_eq!(column(&table, "C"), vec![0.0; 4]);
+}
+
+#[test]
+fn min_and_max_pass_nan_on() {
+    let text = "settings stop = 1, dt = 1\ninit X = -1\nflow X = +dt*0\naux M = MIN(SQRT(X), 1)";
+    let s = session(text);
+    let failure = s.table(&Default::default()).unwrap_err();
+    assert!(
+        failure.render(&s.source).contains("`M` became NaN"),
+        "{}",
+        failure.render(&s.source)
+    );
+}
+
+#[test]
+fn the_stop_time_is_saved_even_between_save_intervals() {
+    let table = run("settings stop = 10, dt = 1, save_every = 3\naux A = TIME");
+    assert_eq!(table.times, vec![0.0, 3.0, 6.0, 9.0, 10.0]);
+}
+
+#[test]
+fn a_sum_of_dt_terms_may_be_scaled() {
+    let table = run("settings stop = 2, dt = 0.5\ninit G = 0\nflow G = 2*(dt*3 + dt*1)");
+    assert_eq!(column(&table, "G"), vec![0.0, 4.0, 8.0, 12.0, 16.0]);
+}

@@ -127,3 +127,96 @@ fn a_failed_run_leaves_the_old_output_file_alone() {
         .collect();
     assert_eq!(names.len(), 1, "temporary files left behind: {names:?}");
 }
+
+fn listing(dir: &tempfile::TempDir, name: &str, text: &str) -> String {
+    let path = dir.path().join(name);
+    std::fs::write(&path, text).unwrap();
+    path.to_string_lossy().into_owned()
+}
+
+#[test]
+fn negative_times_work_in_the_listing_and_on_the_command_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = listing(
+        &dir,
+        "neg.lst",
+        "settings start = -5, stop = -1, dt = 1\naux A = TIME\n",
+    );
+    let out = stockflow(&["run", &file]);
+    assert_eq!(stdout(&out).lines().nth(1), Some("-5.0,-5.0"));
+    let out = stockflow(&["run", &file, "--start", "-3"]);
+    assert_eq!(
+        stdout(&out).lines().nth(1),
+        Some("-3.0,-3.0"),
+        "{}",
+        stderr(&out)
+    );
+}
+
+#[test]
+fn bad_settings_are_usage_errors_on_the_command_line_and_model_errors_in_the_file() {
+    for flags in [
+        &["--dt", "0"][..],
+        &["--dt", "-1"],
+        &["--save-every", "0.005"],
+        &["--stop", "-1"],
+        &["--set", "K31=nan"],
+    ] {
+        let mut args = vec!["run", SHIP];
+        args.extend_from_slice(flags);
+        let out = stockflow(&args);
+        assert_eq!(out.status.code(), Some(2), "{flags:?}: {}", stderr(&out));
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let file = listing(&dir, "bad.lst", "settings stop = 1, dt = 0\naux A = 1\n");
+    for command in ["run", "check"] {
+        let out = stockflow(&[command, &file]);
+        assert_eq!(out.status.code(), Some(1), "{command}");
+        assert!(
+            stderr(&out).contains("bad.lst:1:20"),
+            "{command}: {}",
+            stderr(&out)
+        );
+    }
+}
+
+#[test]
+fn check_finds_what_run_would_refuse() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = listing(
+        &dir,
+        "consts.lst",
+        "settings stop = 1, dt = 1\nconst K = 1/0\nconst J = LN(0)\naux A = K + J\n",
+    );
+    let out = stockflow(&["check", &file]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        stderr(&out).contains("`K` evaluates to inf")
+            && stderr(&out).contains("`J` evaluates to -inf"),
+        "{}",
+        stderr(&out)
+    );
+}
+
+#[cfg(unix)]
+#[test]
+fn output_files_keep_their_permissions_and_links() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempfile::tempdir().unwrap();
+    let real = dir.path().join("real.csv");
+    std::fs::write(&real, "old").unwrap();
+    std::fs::set_permissions(&real, std::fs::Permissions::from_mode(0o640)).unwrap();
+    let link = dir.path().join("link.csv");
+    std::os::unix::fs::symlink(&real, &link).unwrap();
+    let out = stockflow(&[
+        "run",
+        "models/smoothing_step.lst",
+        "-o",
+        link.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    assert!(link.is_symlink());
+    assert!(std::fs::read_to_string(&real).unwrap().starts_with("time,"));
+    let mode = std::fs::metadata(&real).unwrap().permissions().mode() & 0o777;
+    assert_eq!(mode, 0o640);
+}
