@@ -34,6 +34,7 @@ fn pratt() -> &'static PrattParser<Rule> {
 
 /// Parses a whole listing. A syntax error stops the parse, so at most one diagnostic comes back.
 pub fn parse_listing(text: &str) -> Result<Listing, Diagnostic> {
+    check_nesting(text)?;
     let mut pairs = ListingParser::parse(Rule::listing, text).map_err(syntax_error)?;
     let listing = pairs
         .next()
@@ -44,6 +45,28 @@ pub fn parse_listing(text: &str) -> Result<Listing, Diagnostic> {
         .map(statement)
         .collect::<Result<_, _>>()?;
     Ok(Listing { statements })
+}
+
+/// Parentheses nested deeper than this are refused before parsing, which recurses on them.
+const MAX_NESTING: usize = 100_000;
+
+fn check_nesting(text: &str) -> Result<(), Diagnostic> {
+    let mut depth = 0usize;
+    for (at, c) in text.char_indices() {
+        match c {
+            '(' | '[' | '{' => depth += 1,
+            ')' | ']' | '}' => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+        if depth > MAX_NESTING {
+            return Err(Diagnostic::error(
+                Span::new(at, at + 1),
+                format!("brackets nested more than {MAX_NESTING} deep"),
+                "simplify the expression",
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Parses a single expression (used by tests and tools that evaluate snippets).
