@@ -73,13 +73,7 @@ fn rk_stages_see_their_own_time() {
     // dX/dt = TIME: Heun and RK4 integrate a linear rate exactly; Euler lags by dt*t/2.
     let text = "settings stop = 2, dt = 0.5\ninit X = 0\nflow X = +dt*TIME";
     for method in [Method::Rk2, Method::Rk4] {
-        let request = RunRequest {
-            settings: SettingsOverride {
-                method: Some(method),
-                ..Default::default()
-            },
-            ..Default::default()
-        };
+        let request = with_method(method);
         let table = run_with(text, &request);
         for (t, x) in table.times.iter().zip(column(&table, "X")) {
             assert!(

@@ -1,9 +1,7 @@
 //! Each builtin against hand-computed values, run through the whole pipeline.
 
 use crate::support::*;
-use stockflow::RunRequest;
 use stockflow::model::Method;
-use stockflow::sim::SettingsOverride;
 
 /// Runs `expr` as an auxiliary over 0..stop and returns its values at each step.
 fn series(expr: &str, stop: f64, dt: f64) -> Vec<f64> {
@@ -103,13 +101,7 @@ fn pulse_moves_its_level_by_exactly_the_volume() {
     // Events at 1.03, 3.03, 5.03 with dt 0.1: the steps at 1.0, 3.0 and 5.0 carry them.
     let text = "settings stop = 6, dt = 0.1\ninit L = 0\nflow L = +dt*PULSE(5, 1.03, 2)\naux P = PULSE(5, 1.03, 2)";
     for method in [Method::Euler, Method::Rk2, Method::Rk4] {
-        let request = RunRequest {
-            settings: SettingsOverride {
-                method: Some(method),
-                ..Default::default()
-            },
-            ..Default::default()
-        };
+        let request = with_method(method);
         let table = run_with(text, &request);
         let level = column(&table, "L");
         let pulse = column(&table, "P");
@@ -154,13 +146,7 @@ fn derivn_takes_backward_differences() {
 fn derivn_holds_through_rk_stages() {
     // Under RK4 the once-per-step DERIVN sees only step-start values, so it matches Euler's.
     let text = "settings stop = 2, dt = 0.5\ninit X = 0\nflow X = +dt*1\naux D = DERIVN(X*X, 1)";
-    let rk4 = RunRequest {
-        settings: SettingsOverride {
-            method: Some(Method::Rk4),
-            ..Default::default()
-        },
-        ..Default::default()
-    };
+    let rk4 = with_method(Method::Rk4);
     let euler = column(&run(text), "D");
     assert_eq!(euler, vec![0.0, 0.5, 1.5, 2.5, 3.5]);
     for (r, e) in column(&run_with(text, &rk4), "D").iter().zip(&euler) {

@@ -6,16 +6,6 @@ use stockflow::RunRequest;
 use stockflow::model::Method;
 use stockflow::sim::SettingsOverride;
 
-fn with_method(method: Method) -> RunRequest {
-    RunRequest {
-        settings: SettingsOverride {
-            method: Some(method),
-            ..Default::default()
-        },
-        ..Default::default()
-    }
-}
-
 #[test]
 fn first_order_smoothing_of_a_step_stays_within_eulers_error_bound() {
     let (d, dt) = (5.0, 0.25);

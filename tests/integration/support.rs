@@ -1,8 +1,10 @@
 //! Shared helpers: compiling inline listings, running them, and golden files.
 
 use std::path::{Path, PathBuf};
+use stockflow::model::Method;
 use stockflow::output::Table;
 use stockflow::report::Source;
+use stockflow::sim::SettingsOverride;
 use stockflow::{RunRequest, Session};
 
 /// The environment switch that rewrites golden files from the current output.
@@ -28,6 +30,17 @@ pub fn run_with(text: &str, request: &RunRequest) -> Table {
 
 pub fn run(text: &str) -> Table {
     run_with(text, &RunRequest::default())
+}
+
+/// A request that runs with `method` and otherwise the listing's settings.
+pub fn with_method(method: Method) -> RunRequest {
+    RunRequest {
+        settings: SettingsOverride {
+            method: Some(method),
+            ..Default::default()
+        },
+        ..Default::default()
+    }
 }
 
 pub fn column(table: &Table, name: &str) -> Vec<f64> {
