@@ -77,13 +77,23 @@ impl Diagnostic {
 
 /// Suggests the known name closest to `wanted`, if one is close enough to be a likely typo.
 pub fn closest<'a>(wanted: &str, known: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
+    nearest(wanted, known, 1).into_iter().next()
+}
+
+/// Up to `count` known names within typo distance of `wanted`, nearest first.
+pub fn nearest<'a>(
+    wanted: &str,
+    known: impl IntoIterator<Item = &'a str>,
+    count: usize,
+) -> Vec<&'a str> {
     let wanted = wanted.to_ascii_uppercase();
     // One edit in three characters; names of one or two characters match only by case.
     let limit = wanted.len() / 3;
-    known
+    let mut close: Vec<(usize, &str)> = known
         .into_iter()
         .map(|k| (strsim::osa_distance(&wanted, &k.to_ascii_uppercase()), k))
         .filter(|(d, _)| *d <= limit)
-        .min_by_key(|(d, _)| *d)
-        .map(|(_, k)| k)
+        .collect();
+    close.sort_by_key(|(d, _)| *d);
+    close.into_iter().take(count).map(|(_, k)| k).collect()
 }

@@ -5,7 +5,7 @@ use super::build::Resolver;
 use super::*;
 use crate::builtins::graph::{Table, TableError};
 use crate::builtins::{Builtin, Spelling, Timing};
-use crate::diagnostic::{Diagnostic, closest};
+use crate::diagnostic::{Diagnostic, nearest};
 use crate::syntax::ast::{self, ExprKind, TableItem};
 
 /// The most stages a delay may have, and the highest DERIVN order.
@@ -65,9 +65,17 @@ impl Resolver<'_> {
                 "only builtin functions can be called",
             );
         }
-        let label = match closest(&f.text, Builtin::names()) {
-            Some(s) => format!("did you mean `{s}`?"),
-            None => "not a builtin function".to_string(),
+        let near = nearest(&f.text, Builtin::names(), 3);
+        let label = match near.as_slice() {
+            [] => "not a builtin function".to_string(),
+            [one] => format!("did you mean `{one}`?"),
+            [first, rest @ ..] => format!(
+                "did you mean `{first}`? (or {})",
+                rest.iter()
+                    .map(|n| format!("`{n}`"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
         };
         Diagnostic::error(f.span, format!("unknown function `{}`", f.text), label)
             .with_note("the builtins are listed in docs/functions.md")
