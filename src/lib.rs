@@ -4,6 +4,7 @@
 //! diagnostics) → `eval::lower` (expressions on slots) → `sim::Simulation` (the step loop)
 //! → an `output::Sink`. The CLI, the tests and the REPL all go through `Session`.
 
+pub mod analysis;
 pub mod builtins;
 pub mod diagnostic;
 pub mod eval;
@@ -13,12 +14,14 @@ pub mod report;
 pub mod sim;
 pub mod syntax;
 
+use analysis::Linearization;
 use diagnostic::{Diagnostic, Span};
 use eval::lower::Fixed;
 use eval::{Lowered, Slot};
 use model::{Model, VarId, VarKind, build::Built};
 use output::Sink;
 use report::Source;
+use sim::linear::LinearError;
 use sim::{Quantity, RunError, RunSettings, SettingsOverride, Simulation};
 
 /// Why a command failed, and so how it exits.
@@ -156,6 +159,70 @@ impl Session {
         sim.run(sink).map_err(|e| self.run_failure(e))
     }
 
+    /// Linearizes the model at `at` (default: the start time), on the request's time grid.
+    pub fn linearize(
+        &self,
+        request: &RunRequest,
+        at: Option<f64>,
+    ) -> Result<(Linearization, RunSettings), Failure> {
+        let (lowered, settings) = self.lower(request)?;
+        let count = lowered.layout.level_count;
+        if count > MAX_ANALYSIS_LEVELS {
+            return Err(Failure::Other(format!(
+                "linear analysis is limited to {MAX_ANALYSIS_LEVELS} levels; this model has {count}"
+            )));
+        }
+        let mut sim =
+            Simulation::new(&lowered, &settings, Vec::new(), Vec::new()).map_err(Failure::Other)?;
+        let grid = *sim.grid();
+        let time = at.unwrap_or(settings.start);
+        let steps = (time - settings.start) / settings.dt;
+        if !(0.0..=grid.steps as f64 + 1e-9).contains(&steps)
+            || (steps - steps.round()).abs() > 1e-6
+        {
+            return Err(Failure::Usage(format!(
+                "--at {time} is not a step of the run ({} to {} by {})",
+                settings.start, settings.stop, settings.dt
+            )));
+        }
+        sim.run_to(steps.round() as u64)
+            .map_err(|e| self.run_failure(e))?;
+        let names = sim
+            .level_vars()
+            .iter()
+            .map(|&v| self.model.vars[v].name.clone())
+            .collect();
+        let linear = analysis::linearize(&mut sim, names).map_err(|e| match e {
+            LinearError::Run(e) => self.run_failure(e),
+            LinearError::Unsupported(m) => Failure::Other(m),
+        })?;
+        Ok((linear, settings))
+    }
+
+    /// A warning when the run's dt is outside its method's stability region for the model
+    /// linearized at the start time; `Err` says why the check could not be made.
+    pub fn stability_warning(&self, request: &RunRequest) -> Result<Option<String>, String> {
+        let (linear, settings) = match self.linearize(request, None) {
+            Ok(result) => result,
+            Err(Failure::Run(d)) => return Err(d.message.clone()),
+            Err(Failure::Other(m) | Failure::Usage(m)) => return Err(m),
+            Err(other) => return Err(format!("{other:?}")),
+        };
+        let report = analysis::stability(&linear, settings.method, settings.dt);
+        Ok(match report.limit {
+            Some((largest, mode)) if !report.stable() => Some(format!(
+                "warning: dt = {} is outside the stability region of {} for this model (linearized at TIME = {}): \
+                 the mode {} needs dt <= {}; the results will be garbage (see `stockflow linearize`)",
+                settings.dt,
+                settings.method.name(),
+                linear.time,
+                output::analysis::eigenvalue(mode),
+                output::analysis::significant(largest)
+            )),
+            _ => None,
+        })
+    }
+
     /// Runs into an in-memory table.
     pub fn table(&self, request: &RunRequest) -> Result<output::Table, Failure> {
         let mut table = output::Table::default();
@@ -250,6 +317,9 @@ impl Session {
         .with_note("check for division by zero, LN or SQRT of negative numbers, or a run-away loop")
     }
 }
+
+/// The most levels the linear analysis takes on (its Jacobian is dense).
+pub const MAX_ANALYSIS_LEVELS: usize = 500;
 
 /// Parses and builds a listing's text.
 pub fn compile_text(text: &str) -> Result<Built, Vec<Diagnostic>> {

@@ -29,19 +29,28 @@ enum Command {
         /// The listing (*.lst)
         file: String,
     },
+    /// Linearize at a time: Jacobian, eigenvalues, modes, and the stable time steps.
+    Linearize(LinearizeArgs),
 }
 
 #[derive(clap::Args)]
 #[command(allow_negative_numbers = true)]
-struct RunArgs {
+struct LinearizeArgs {
     /// The listing (*.lst)
     file: String,
-    /// Write CSV to this file (replaced atomically, only when the run succeeds)
-    #[arg(short, long)]
-    output: Option<PathBuf>,
-    /// Comma-separated variables to save (default: every level and auxiliary)
-    #[arg(long, value_delimiter = ',', value_parser = trimmed)]
-    vars: Option<Vec<String>>,
+    /// The time to linearize at, a step of the run (default: the start time)
+    #[arg(long)]
+    at: Option<f64>,
+    #[command(flatten)]
+    settings: SettingsArgs,
+    /// table (for people), csv (the modes) or json (everything, the Jacobian included)
+    #[arg(long, default_value = "table", value_parser = ["table", "csv", "json"])]
+    format: String,
+}
+
+/// The run settings that every command that simulates accepts.
+#[derive(clap::Args)]
+struct SettingsArgs {
     #[arg(long)]
     start: Option<f64>,
     #[arg(long)]
@@ -60,6 +69,38 @@ struct RunArgs {
     /// Override a const or a level's initial value: NAME=VALUE (repeatable)
     #[arg(long, value_parser = parse_assignment)]
     set: Vec<(String, f64)>,
+}
+
+impl SettingsArgs {
+    fn request(self, vars: Option<Vec<String>>) -> RunRequest {
+        RunRequest {
+            settings: SettingsOverride {
+                start: self.start,
+                stop: self.stop,
+                dt: self.dt,
+                method: self.method,
+                save_every: self.save_every,
+                seed: self.seed,
+            },
+            set: self.set,
+            vars,
+        }
+    }
+}
+
+#[derive(clap::Args)]
+#[command(allow_negative_numbers = true)]
+struct RunArgs {
+    /// The listing (*.lst)
+    file: String,
+    /// Write CSV to this file (replaced atomically, only when the run succeeds)
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+    /// Comma-separated variables to save (default: every level and auxiliary)
+    #[arg(long, value_delimiter = ',', value_parser = trimmed)]
+    vars: Option<Vec<String>>,
+    #[command(flatten)]
+    settings: SettingsArgs,
 }
 
 fn trimmed(s: &str) -> Result<String, String> {
@@ -94,6 +135,7 @@ fn main() -> ExitCode {
         .spawn(move || match cli.command {
             Command::Check { file } => check(&file),
             Command::Run(args) => run(args),
+            Command::Linearize(args) => linearize(args),
         });
     let outcome = match worker.map(|w| w.join()) {
         Ok(Ok(outcome)) => outcome,
@@ -154,6 +196,11 @@ fn check(file: &str) -> Outcome {
             .collect();
         lines += &format!("once-per-step states: {}\n", states.join(", "));
     }
+    match session.stability_warning(&RunRequest::default()) {
+        Ok(Some(warning)) => eprintln!("{warning}"),
+        Ok(None) => {}
+        Err(reason) => lines += &format!("stability check skipped: {reason}\n"),
+    }
     let summary = match session.lower(&RunRequest::default()) {
         Ok((_, s)) => format!(
             "settings: start {}, stop {}, dt {}, method {}, save every {}\n",
@@ -171,6 +218,22 @@ fn check(file: &str) -> Outcome {
     Ok(())
 }
 
+fn linearize(args: LinearizeArgs) -> Outcome {
+    let session = Session::open(&args.file)?;
+    let request = args.settings.request(None);
+    let fail = |f: Failure| Failed::new(session.source.clone(), f);
+    let (linear, settings) = session.linearize(&request, args.at).map_err(fail)?;
+    let report = stockflow::analysis::stability(&linear, settings.method, settings.dt);
+    use stockflow::output::analysis;
+    let text = match args.format.as_str() {
+        "csv" => analysis::csv(&linear),
+        "json" => analysis::json(&linear, &report),
+        _ => analysis::table(&linear, &report, &args.file),
+    };
+    print_stdout(&text);
+    Ok(())
+}
+
 /// Prints to stdout; a reader that has gone (`| head`) is not an error.
 fn print_stdout(text: &str) {
     let mut out = io::stdout().lock();
@@ -183,18 +246,10 @@ fn print_stdout(text: &str) {
 
 fn run(args: RunArgs) -> Outcome {
     let session = Session::open(&args.file)?;
-    let request = RunRequest {
-        settings: SettingsOverride {
-            start: args.start,
-            stop: args.stop,
-            dt: args.dt,
-            method: args.method,
-            save_every: args.save_every,
-            seed: args.seed,
-        },
-        set: args.set,
-        vars: args.vars,
-    };
+    let request = args.settings.request(args.vars);
+    if let Ok(Some(warning)) = session.stability_warning(&request) {
+        eprintln!("{warning}");
+    }
     let fail = |f: Failure| Failed::new(session.source.clone(), f);
     let io_fail = |e: io::Error| fail(Failure::Output(e));
     match &args.output {

@@ -1,5 +1,6 @@
 //! Where rows go: the `Sink` trait, CSV (streaming, atomic files) and an in-memory table.
 
+pub mod analysis;
 pub mod csv;
 pub mod table;
 

@@ -19,7 +19,7 @@ impl Memory<'_> {
         let (n, starting) = match phase {
             Phase::Init => (0, false),
             Phase::StepStart(n) => (n, true),
-            Phase::Stage => unreachable!("stage programs hold no once-per-step states"),
+            Phase::Stage | Phase::Frozen => unreachable!("hidden states are held in this phase"),
         };
         match kind {
             CompiledKind::Eval(code) => code.eval(values),

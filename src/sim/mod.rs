@@ -2,6 +2,7 @@
 
 mod hidden;
 mod integrate;
+pub mod linear;
 mod run;
 pub mod settings;
 

@@ -58,12 +58,14 @@ pub(super) enum Phase {
     StepStart(u64),
     /// A later integrator stage: once-per-step states keep their values.
     Stage,
+    /// Linear analysis: every auxiliary recomputed, hidden states held as they are.
+    Frozen,
 }
 
 /// A lowered program compiled for running.
 pub(super) struct Program {
     init: Vec<CompiledOp>,
-    step: Vec<CompiledOp>,
+    pub(super) step: Vec<CompiledOp>,
     pub(super) stage: Vec<CompiledOp>,
     pub(super) commits: Vec<CompiledCommit>,
     pub(super) rates: Vec<(Code, VarId)>,
@@ -148,9 +150,7 @@ impl<'p> Simulation<'p> {
         sink.begin(&self.columns)?;
         let grid = self.grid;
         for n in 0..=grid.steps {
-            self.set_time(n as f64);
-            self.run_ops(Ops::Step, Phase::StepStart(n))?;
-            self.commit(n);
+            self.start_step(n)?;
             // Every save interval, and the stop time even when it falls between two.
             if n % grid.save_stride == 0 || n == grid.steps {
                 self.emit(sink)?;
@@ -164,6 +164,29 @@ impl<'p> Simulation<'p> {
         Ok(())
     }
 
+    /// Runs from the start to step `n` (at most the last), leaving its auxiliaries current.
+    pub fn run_to(&mut self, n: u64) -> Result<(), RunError> {
+        self.initialize()?;
+        let last = n.min(self.grid.steps);
+        for k in 0..last {
+            self.start_step(k)?;
+            self.advance(k)?;
+        }
+        self.start_step(last)
+    }
+
+    /// The step's start: TIME, the auxiliaries and hidden states, then what they record.
+    fn start_step(&mut self, n: u64) -> Result<(), RunError> {
+        self.set_time(n as f64);
+        self.run_ops(Ops::Step, Phase::StepStart(n))?;
+        self.commit(n);
+        Ok(())
+    }
+
+    pub fn grid(&self) -> &TimeGrid {
+        &self.grid
+    }
+
     fn initialize(&mut self) -> Result<(), RunError> {
         self.values.copy_from_slice(&self.lowered.initial);
         self.history.fill(0.0);
@@ -175,7 +198,7 @@ impl<'p> Simulation<'p> {
         self.values[TIME_SLOT as usize] = self.grid.at(n);
     }
 
-    pub(super) fn time(&self) -> f64 {
+    pub fn time(&self) -> f64 {
         self.values[TIME_SLOT as usize]
     }
 
@@ -200,6 +223,7 @@ impl<'p> Simulation<'p> {
         for op in ops {
             let value = match &op.kind {
                 CompiledKind::Eval(code) => code.eval(&self.values),
+                _ if matches!(phase, Phase::Frozen) => continue,
                 // A hidden state is checked where it is used: it may sit in an IF branch
                 // that is not taken (IF(X > 0, DERIVN(LN(X), 1), 0)).
                 hidden => {

@@ -2,6 +2,7 @@
 //! the failure suites (parse, build, run) and the command line.
 
 mod allocation;
+mod analysis;
 mod analytic;
 mod builtins;
 mod cli;

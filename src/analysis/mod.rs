@@ -1,0 +1,133 @@
+//! Linear analysis: the Jacobian of the rates at a state, its modes, and which time steps
+//! each integrator can take without going unstable.
+
+mod stability;
+
+pub use stability::{StabilityReport, stability};
+
+use crate::sim::Simulation;
+use crate::sim::linear::LinearError;
+use nalgebra::{Complex, DMatrix, DVector};
+
+/// Relative step of the central differences (about the cube root of machine epsilon).
+const DIFFERENCE_STEP: f64 = 6e-6;
+
+/// The model linearized at one time.
+#[derive(Debug, Clone)]
+pub struct Linearization {
+    pub time: f64,
+    /// Level names, in the Jacobian's order.
+    pub levels: Vec<String>,
+    /// `jacobian[(i, j)] = d rate_i / d level_j`.
+    pub jacobian: DMatrix<f64>,
+    pub modes: Vec<Mode>,
+}
+
+/// One eigenvalue and the levels that take part in it most.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mode {
+    pub eigenvalue: Complex<f64>,
+    /// (level index, share of the eigenvector's squared magnitude), largest first.
+    pub shares: Vec<(usize, f64)>,
+}
+
+impl Mode {
+    /// Time constant `1/|Re λ|`, where the mode grows or decays.
+    pub fn time_constant(&self) -> Option<f64> {
+        (self.eigenvalue.re != 0.0).then(|| 1.0 / self.eigenvalue.re.abs())
+    }
+
+    /// Period `2π/|Im λ|` of an oscillating mode.
+    pub fn period(&self) -> Option<f64> {
+        (self.eigenvalue.im != 0.0).then(|| std::f64::consts::TAU / self.eigenvalue.im.abs())
+    }
+
+    /// Damping ratio `-Re λ / |λ|` (1 for pure decay, 0 for a sustained oscillation).
+    pub fn damping(&self) -> Option<f64> {
+        let norm = self.eigenvalue.norm();
+        (norm != 0.0).then(|| -self.eigenvalue.re / norm)
+    }
+}
+
+/// Linearizes at the simulation's current step (see `Simulation::run_to`).
+pub fn linearize(sim: &mut Simulation, names: Vec<String>) -> Result<Linearization, LinearError> {
+    let jacobian = jacobian(sim)?;
+    let modes = modes(&jacobian);
+    Ok(Linearization {
+        time: sim.time(),
+        levels: names,
+        jacobian,
+        modes,
+    })
+}
+
+/// Central differences of the rates, one level at a time.
+fn jacobian(sim: &mut Simulation) -> Result<DMatrix<f64>, LinearError> {
+    let x: Vec<f64> = sim.levels().to_vec();
+    let n = x.len();
+    let mut jacobian = DMatrix::zeros(n, n);
+    let (mut ahead, mut behind) = (vec![0.0; n], vec![0.0; n]);
+    for j in 0..n {
+        let h = DIFFERENCE_STEP * x[j].abs().max(1.0);
+        let mut moved = x.clone();
+        moved[j] = x[j] + h;
+        sim.rates_at(&moved, &mut ahead)?;
+        moved[j] = x[j] - h;
+        sim.rates_at(&moved, &mut behind)?;
+        let width = (x[j] + h) - (x[j] - h);
+        for i in 0..n {
+            jacobian[(i, j)] = (ahead[i] - behind[i]) / width;
+        }
+    }
+    Ok(jacobian)
+}
+
+/// Eigenvalues (sorted fastest first, conjugates together) and their eigenvectors' shares.
+pub fn modes(jacobian: &DMatrix<f64>) -> Vec<Mode> {
+    if jacobian.is_empty() {
+        return Vec::new();
+    }
+    let mut eigenvalues: Vec<Complex<f64>> = jacobian
+        .clone()
+        .complex_eigenvalues()
+        .iter()
+        .copied()
+        .collect();
+    eigenvalues.sort_by(|a, b| b.norm().total_cmp(&a.norm()).then(b.im.total_cmp(&a.im)));
+    eigenvalues
+        .into_iter()
+        .map(|eigenvalue| Mode {
+            eigenvalue,
+            shares: shares(&eigenvector(jacobian, eigenvalue)),
+        })
+        .collect()
+}
+
+/// The eigenvector of `eigenvalue` by inverse iteration on `A - (λ + ε)I`.
+fn eigenvector(a: &DMatrix<f64>, eigenvalue: Complex<f64>) -> DVector<Complex<f64>> {
+    let n = a.nrows();
+    let shift = eigenvalue + Complex::new(1e-9 * (1.0 + eigenvalue.norm()), 0.0);
+    let shifted = a.map(|x| Complex::new(x, 0.0)) - DMatrix::<Complex<f64>>::identity(n, n) * shift;
+    let lu = shifted.lu();
+    let mut v = DVector::from_element(n, Complex::new(1.0, 0.0));
+    for _ in 0..4 {
+        if let Some(next) = lu.solve(&v) {
+            let norm = next.norm();
+            if norm.is_finite() && norm > 0.0 {
+                v = next / Complex::new(norm, 0.0);
+            }
+        }
+    }
+    v
+}
+
+fn shares(v: &DVector<Complex<f64>>) -> Vec<(usize, f64)> {
+    let total: f64 = v.iter().map(|c| c.norm_sqr()).sum();
+    let mut shares: Vec<(usize, f64)> = v
+        .iter()
+        .enumerate()
+        .map(|(i, c)| (i, c.norm_sqr() / total))
+        .collect();
+    shares.sort_by(|a, b| b.1.total_cmp(&a.1));
+    shares
+}

@@ -1,0 +1,108 @@
+//! Which time steps keep each explicit integrator stable on a linearized model.
+
+use super::{Linearization, Mode};
+use crate::model::Method;
+use nalgebra::Complex;
+
+/// The stability function R(z) of a method: one step of y' = λy multiplies y by R(hλ).
+fn amplification(method: Method, z: Complex<f64>) -> f64 {
+    let one = Complex::new(1.0, 0.0);
+    let r = match method {
+        Method::Euler => one + z,
+        Method::Rk2 => one + z + z * z / 2.0,
+        Method::Rk4 => one + z + z * z / 2.0 + z * z * z / 6.0 + z * z * z * z / 24.0,
+    };
+    r.norm()
+}
+
+/// The largest dt for which the method damps a decaying mode: the first point where
+/// |R(dt λ)| leaves 1 along the ray from the origin.
+pub fn largest_stable_dt(method: Method, eigenvalue: Complex<f64>) -> f64 {
+    // Every region here lies within |z| < 4: scan there, then bisect the crossing.
+    let scale = 1.0 / eigenvalue.norm();
+    let unstable = |h: f64| amplification(method, eigenvalue * h) > 1.0;
+    let samples = 4000;
+    let first = (1..=samples)
+        .map(|k| 4.0 * scale * k as f64 / samples as f64)
+        .find(|&h| unstable(h))
+        .unwrap_or(4.0 * scale);
+    let (mut lo, mut hi) = (first - 4.0 * scale / samples as f64, first);
+    for _ in 0..80 {
+        let mid = 0.5 * (lo + hi);
+        if unstable(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    lo
+}
+
+/// What the linearization says about a method and step.
+#[derive(Debug, Clone)]
+pub struct StabilityReport {
+    pub method: Method,
+    pub dt: f64,
+    /// The largest stable dt, and the mode that sets it (None when no mode decays).
+    pub limit: Option<(f64, Complex<f64>)>,
+    /// Modes with Re λ > 0: the model itself grows there, whatever the step.
+    pub growing: Vec<Complex<f64>>,
+    /// Modes with Re λ = 0 (to rounding): integrators, or undamped oscillations.
+    pub neutral: Vec<Complex<f64>>,
+}
+
+impl StabilityReport {
+    pub fn stable(&self) -> bool {
+        self.limit.is_none_or(|(largest, _)| self.dt <= largest)
+    }
+}
+
+fn is_neutral(mode: &Mode) -> bool {
+    mode.eigenvalue.re.abs() <= 1e-9 * mode.eigenvalue.norm().max(1e-300)
+}
+
+pub fn stability(linear: &Linearization, method: Method, dt: f64) -> StabilityReport {
+    let (neutral, rest): (Vec<&Mode>, Vec<&Mode>) =
+        linear.modes.iter().partition(|m| is_neutral(m));
+    let growing = rest
+        .iter()
+        .filter(|m| m.eigenvalue.re > 0.0)
+        .map(|m| m.eigenvalue)
+        .collect();
+    let limit = rest
+        .iter()
+        .filter(|m| m.eigenvalue.re < 0.0)
+        .map(|m| (largest_stable_dt(method, m.eigenvalue), m.eigenvalue))
+        .min_by(|a, b| a.0.total_cmp(&b.0));
+    StabilityReport {
+        method,
+        dt,
+        limit,
+        growing,
+        neutral: neutral.iter().map(|m| m.eigenvalue).collect(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn euler_limit_matches_the_closed_form() {
+        // |1 + hλ| = 1 at h = -2 Re λ / |λ|^2.
+        let lambda = Complex::new(-187.0, 29.0);
+        let exact = 2.0 * 187.0 / lambda.norm_sqr();
+        assert!((largest_stable_dt(Method::Euler, lambda) - exact).abs() < 1e-12 * exact);
+        let real = Complex::new(-4.0, 0.0);
+        assert!((largest_stable_dt(Method::Euler, real) - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn rk4_reaches_further_along_the_real_axis() {
+        // RK4's real stability interval is about [-2.785, 0].
+        let h = largest_stable_dt(Method::Rk4, Complex::new(-1.0, 0.0));
+        assert!((h - 2.785293563).abs() < 1e-6, "{h}");
+        let h = largest_stable_dt(Method::Rk2, Complex::new(-1.0, 0.0));
+        assert!((h - 2.0).abs() < 1e-9, "{h}");
+    }
+}

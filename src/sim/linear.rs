@@ -1,0 +1,135 @@
+//! The levels' rates as a function of the levels at a frozen time: what linear analysis
+//! differentiates.
+
+use super::run::{Ops, Phase, Quantity, RunError, Simulation};
+use crate::eval::TIME_SLOT;
+use crate::eval::compile::CompiledKind;
+use crate::model::VarId;
+
+/// Why rates could not be evaluated for analysis.
+#[derive(Debug)]
+pub enum LinearError {
+    Run(RunError),
+    Unsupported(String),
+}
+
+impl From<RunError> for LinearError {
+    fn from(e: RunError) -> Self {
+        LinearError::Run(e)
+    }
+}
+
+/// The step for differencing along the flow, relative to the scale of TIME.
+const FLOW_STEP: f64 = 6e-6;
+const MAX_ITERATIONS: usize = 50;
+
+impl Simulation<'_> {
+    /// The levels as they stand, in slot order.
+    pub fn levels(&self) -> &[f64] {
+        &self.values[self.program.first_level..][..self.program.level_count]
+    }
+
+    /// The variable of each level, in the same order as `levels`.
+    pub fn level_vars(&self) -> Vec<VarId> {
+        self.program.rates.iter().map(|&(_, v)| v).collect()
+    }
+
+    /// The rates `f(x)` of all levels at levels `x` and the current TIME. Once-per-step
+    /// states keep their values, except `DERIVN(u, 1)`, which becomes the continuous
+    /// derivative du/dt along the flow (found by iterating, as it may feed its own rates).
+    /// The simulation's state is left as it was.
+    pub fn rates_at(&mut self, x: &[f64], out: &mut [f64]) -> Result<(), LinearError> {
+        let saved = self.values.clone();
+        let result = self.rates_with_derivatives(x, out);
+        self.values = saved;
+        result
+    }
+
+    fn rates_with_derivatives(&mut self, x: &[f64], out: &mut [f64]) -> Result<(), LinearError> {
+        let derivatives = self.derivative_slots()?;
+        let time = self.values[TIME_SLOT as usize];
+        let h = FLOW_STEP * time.abs().max(1.0);
+        let mut estimate = vec![0.0; derivatives.len()];
+        for _ in 0..MAX_ITERATIONS {
+            self.frozen_rates(x, time, &derivatives, &estimate, out)?;
+            let flow = out.to_vec();
+            let mut next = Vec::with_capacity(derivatives.len());
+            let along =
+                |h: f64| -> Vec<f64> { x.iter().zip(&flow).map(|(x, f)| x + h * f).collect() };
+            let (ahead, behind) = (along(h), along(-h));
+            for &(_, op) in &derivatives {
+                let a = self.argument_at(&ahead, time + h, op, &derivatives, &estimate)?;
+                let b = self.argument_at(&behind, time - h, op, &derivatives, &estimate)?;
+                next.push((a - b) / (2.0 * h));
+            }
+            let settled = next
+                .iter()
+                .zip(&estimate)
+                .all(|(a, b)| (a - b).abs() <= 1e-12 * (1.0 + a.abs()));
+            estimate = next;
+            if settled {
+                return self.frozen_rates(x, time, &derivatives, &estimate, out);
+            }
+        }
+        Err(LinearError::Unsupported(
+            "DERIVN feeds back on itself without settling; the linearization is undefined".into(),
+        ))
+    }
+
+    /// Each DERIVN's slot and position in the step program.
+    fn derivative_slots(&self) -> Result<Vec<(usize, usize)>, LinearError> {
+        let mut slots = Vec::new();
+        for (i, op) in self.program.step.iter().enumerate() {
+            if let CompiledKind::Derivn { order, .. } = op.kind {
+                if order != 1 {
+                    return Err(LinearError::Unsupported(format!(
+                        "linear analysis treats DERIVN(x, 1) as dx/dt; DERIVN of order {order} is not supported"
+                    )));
+                }
+                slots.push((op.target, i));
+            }
+        }
+        Ok(slots)
+    }
+
+    fn frozen_rates(
+        &mut self,
+        x: &[f64],
+        time: f64,
+        derivatives: &[(usize, usize)],
+        values: &[f64],
+        out: &mut [f64],
+    ) -> Result<(), LinearError> {
+        self.values[TIME_SLOT as usize] = time;
+        let first = self.program.first_level;
+        self.values[first..first + x.len()].copy_from_slice(x);
+        for (&(slot, _), &v) in derivatives.iter().zip(values) {
+            self.values[slot] = v;
+        }
+        self.run_ops(Ops::Step, Phase::Frozen)?;
+        for (rate, (code, var)) in out.iter_mut().zip(&self.program.rates) {
+            *rate = code.eval(&self.values);
+            if !rate.is_finite() {
+                return Err(self.not_finite(*var, Quantity::Rate, *rate).into());
+            }
+        }
+        Ok(())
+    }
+
+    /// The argument of the DERIVN at step-program position `op`, at levels `state`.
+    fn argument_at(
+        &mut self,
+        state: &[f64],
+        time: f64,
+        op: usize,
+        derivatives: &[(usize, usize)],
+        values: &[f64],
+    ) -> Result<f64, LinearError> {
+        let mut scratch = vec![0.0; state.len()];
+        self.frozen_rates(state, time, derivatives, values, &mut scratch)?;
+        match &self.program.step[op].kind {
+            CompiledKind::Derivn { arg, .. } => Ok(arg.eval(&self.values)),
+            _ => unreachable!("derivative_slots points at DERIVN ops"),
+        }
+    }
+}

@@ -1,0 +1,165 @@
+//! Linear analysis: Jacobians, eigenvalues against LAPACK and closed forms, stability limits.
+
+use crate::support::*;
+use nalgebra::DMatrix;
+use std::process::Command;
+use stockflow::RunRequest;
+use stockflow::analysis::{self, modes};
+use stockflow::model::Method;
+
+fn ship() -> stockflow::Session {
+    session(&std::fs::read_to_string(root().join("models/ship_autopilot.lst")).unwrap())
+}
+
+/// The Jacobian and LAPACK's eigenvalues kept in tests/golden/ship_lapack.csv.
+fn lapack_fixture() -> (DMatrix<f64>, Vec<(f64, f64)>) {
+    let text = std::fs::read_to_string(root().join("tests/golden/ship_lapack.csv")).unwrap();
+    let (mut rows, mut eigenvalues) = (Vec::new(), Vec::new());
+    for line in text.lines().filter(|l| !l.starts_with('#')) {
+        let mut fields = line.split(',');
+        let kind = fields.next().unwrap();
+        let numbers: Vec<f64> = fields.map(|x| x.parse().unwrap()).collect();
+        match kind {
+            "J" => rows.push(numbers),
+            _ => eigenvalues.push((numbers[0], numbers[1])),
+        }
+    }
+    let n = rows.len();
+    (DMatrix::from_fn(n, n, |i, j| rows[i][j]), eigenvalues)
+}
+
+#[test]
+fn ship_eigenvalues_agree_with_lapack() {
+    let (jacobian, lapack) = lapack_fixture();
+    let ours = modes(&jacobian);
+    assert_eq!(ours.len(), lapack.len());
+    for (mode, (re, im)) in ours.iter().zip(&lapack) {
+        let z = mode.eigenvalue;
+        let scale = (re * re + im * im).sqrt();
+        let distance = ((z.re - re).powi(2) + (z.im - im).powi(2)).sqrt();
+        assert!(distance <= 1e-6 * scale, "{z} vs LAPACK {re} + {im}i");
+    }
+}
+
+#[test]
+fn ship_jacobian_is_the_one_lapack_was_given() {
+    let (fixture, _) = lapack_fixture();
+    let (linear, _) = ship().linearize(&RunRequest::default(), None).unwrap();
+    assert_eq!(
+        linear.levels,
+        ["ALFA11", "BETA", "OMEGA", "PSI", "TE11", "U31", "U33"]
+    );
+    for (a, b) in linear.jacobian.iter().zip(fixture.iter()) {
+        assert!(close(*a, *b, 1e-9, 1e-12), "{a} vs {b}");
+    }
+    // The rudder servo: dTE11/dTE11 = -K26*K27*K21*K20*K22 = -375, and DERIVN(U30, 1) taken
+    // as dU30/dt = -K31*OMEGA puts -K33*K31/T33 = -0.05 in U33's row.
+    assert!(close(linear.jacobian[(4, 4)], -375.0, 1e-12, 0.0));
+    assert!(close(linear.jacobian[(6, 2)], -0.05, 1e-9, 0.0));
+}
+
+#[test]
+fn damped_oscillator_eigenvalues_are_exact() {
+    // x'' + 2 zeta w x' + w^2 x = 0: lambda = -zeta w +- i w sqrt(1 - zeta^2).
+    let (w, zeta) = (3.0_f64, 0.2_f64);
+    let text = format!(
+        "settings stop = 10, dt = 0.01\ninit X = 1\nflow X = +dt*V\ninit V = 0\nflow V = -dt*({w}^2*X + 2*{zeta}*{w}*V)"
+    );
+    let (linear, _) = session(&text)
+        .linearize(&RunRequest::default(), Some(2.0))
+        .unwrap();
+    assert_eq!(linear.time, 2.0);
+    let (re, im) = (-zeta * w, w * (1.0 - zeta * zeta).sqrt());
+    let listed: Vec<_> = linear.modes.iter().map(|m| m.eigenvalue).collect();
+    assert_eq!(listed.len(), 2);
+    for z in listed {
+        assert!(
+            (z.re - re).abs() < 1e-9 && (z.im.abs() - im).abs() < 1e-9,
+            "{z}"
+        );
+    }
+    let mode = &linear.modes[0];
+    assert!((mode.damping().unwrap() - zeta).abs() < 1e-9);
+    assert!((mode.period().unwrap() - std::f64::consts::TAU / im).abs() < 1e-9);
+}
+
+#[test]
+fn euler_on_the_ship_is_stable_below_about_a_hundredth() {
+    let (linear, _) = ship().linearize(&RunRequest::default(), None).unwrap();
+    let report = analysis::stability(&linear, Method::Euler, 0.01);
+    let (largest, mode) = report.limit.unwrap();
+    assert!((largest - 0.0104).abs() < 1e-4, "{largest}");
+    assert!(mode.re < -180.0);
+    assert!(report.stable());
+    assert!(!analysis::stability(&linear, Method::Euler, 0.02).stable());
+    // The closed loop has one slowly growing oscillation at t = 0: a property of the model.
+    let growing: Vec<_> = report.growing.iter().filter(|z| z.im > 0.0).collect();
+    assert_eq!(growing.len(), 1);
+    assert!(growing[0].re > 0.0 && growing[0].re < 0.01);
+    // RK4 tolerates a larger step.
+    let (rk4, _) = analysis::stability(&linear, Method::Rk4, 0.01)
+        .limit
+        .unwrap();
+    assert!(rk4 > largest);
+}
+
+fn stockflow(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_stockflow"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn run_and_check_warn_when_dt_is_outside_the_stability_region() {
+    let ship = "models/ship_autopilot.lst";
+    let warned = |args: &[&str]| {
+        let out = stockflow(args);
+        assert!(out.status.success());
+        String::from_utf8_lossy(&out.stderr).contains("outside the stability region of euler")
+    };
+    assert!(warned(&["run", ship, "--dt", "0.02", "--stop", "1"]));
+    assert!(!warned(&["run", ship, "--dt", "0.005", "--stop", "1"]));
+    assert!(!warned(&["check", ship]));
+    let out = stockflow(&["run", ship, "--dt", "0.02", "--stop", "1"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("needs dt <= 0.01041667"));
+}
+
+#[test]
+fn linearize_speaks_table_csv_and_json() {
+    let ship = "models/ship_autopilot.lst";
+    let table = String::from_utf8(stockflow(&["linearize", ship]).stdout).unwrap();
+    assert!(table.contains("-187.5 ± 29.04738i"), "{table}");
+    assert!(table.contains("unstable: 1 growing mode"), "{table}");
+    let csv = String::from_utf8(stockflow(&["linearize", ship, "--format", "csv"]).stdout).unwrap();
+    assert!(csv.starts_with("mode,re,im,time_constant,period,damping,levels\n"));
+    assert_eq!(csv.lines().count(), 8);
+    let json =
+        String::from_utf8(stockflow(&["linearize", ship, "--format", "json", "--at", "50"]).stdout)
+            .unwrap();
+    assert!(
+        json.starts_with("{\"time\":50.0,\"levels\":[\"ALFA11\""),
+        "{json}"
+    );
+    assert!(json.contains("\"largest_stable_dt\":"));
+    let out = stockflow(&["linearize", ship, "--at", "0.005"]);
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "0.005 is not a step of dt = 0.01"
+    );
+}
+
+#[test]
+fn higher_order_derivn_is_refused_by_the_analysis() {
+    let text = "settings stop = 1, dt = 0.1\ninit X = 0\nflow X = +dt*DERIVN(X, 2)";
+    let failure = session(text)
+        .linearize(&RunRequest::default(), None)
+        .unwrap_err();
+    let shown = failure.render(&session(text).source);
+    assert!(
+        shown.contains("DERIVN of order 2 is not supported"),
+        "{shown}"
+    );
+}
