@@ -10,7 +10,7 @@ pub fn significant(x: f64) -> String {
         return x.to_string();
     }
     let digits = 7 - 1 - x.abs().log10().floor() as i32;
-    if (-4..=15).contains(&digits) {
+    if (-4..=10).contains(&digits) {
         format!("{:.*}", digits.max(0) as usize, x)
             .trim_end_matches('0')
             .trim_end_matches('.')
