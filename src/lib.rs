@@ -22,7 +22,7 @@ use model::{Model, VarId, VarKind, build::Built};
 use output::Sink;
 use report::Source;
 use sim::linear::LinearError;
-use sim::{Quantity, RunError, RunSettings, SettingsOverride, Simulation};
+use sim::{Quantity, RunError, RunSettings, SettingsOverride, Simulation, Stats};
 
 /// Why a command failed, and so how it exits.
 #[derive(Debug)]
@@ -146,8 +146,12 @@ impl Session {
         Ok((lowered, settings))
     }
 
-    /// Runs the model as requested, sending rows to `sink`.
-    pub fn run<S: Sink + ?Sized>(&self, request: &RunRequest, sink: &mut S) -> Result<(), Failure> {
+    /// Runs the model as requested, sending rows to `sink`; returns the work it took.
+    pub fn run<S: Sink + ?Sized>(
+        &self,
+        request: &RunRequest,
+        sink: &mut S,
+    ) -> Result<Stats, Failure> {
         let (slots, columns) = self.outputs(request.vars.as_deref())?;
         let (lowered, settings) = self.lower(request)?;
         let slots = slots
@@ -156,7 +160,8 @@ impl Session {
             .collect();
         let mut sim =
             Simulation::new(&lowered, &settings, slots, columns).map_err(Failure::Other)?;
-        sim.run(sink).map_err(|e| self.run_failure(e))
+        sim.run(sink).map_err(|e| self.run_failure(e))?;
+        Ok(sim.stats())
     }
 
     /// Linearizes the model at `at` (default: the start time), on the request's time grid.
@@ -287,6 +292,9 @@ impl Session {
     fn run_failure(&self, e: RunError) -> Failure {
         match e {
             RunError::Output(e) => Failure::Output(e),
+            RunError::Singular { time } => Failure::Other(format!(
+                "run stopped: the implicit method's linear system is singular at TIME = {time}"
+            )),
             RunError::NotFinite {
                 var,
                 what,

@@ -99,6 +99,9 @@ struct RunArgs {
     /// Comma-separated variables to save (default: every level and auxiliary)
     #[arg(long, value_delimiter = ',', value_parser = trimmed)]
     vars: Option<Vec<String>>,
+    /// Print the work the run took on stderr: steps, rejected steps, rate evaluations, time
+    #[arg(long)]
+    stats: bool,
     #[command(flatten)]
     settings: SettingsArgs,
 }
@@ -252,24 +255,37 @@ fn run(args: RunArgs) -> Outcome {
     }
     let fail = |f: Failure| Failed::new(session.source.clone(), f);
     let io_fail = |e: io::Error| fail(Failure::Output(e));
-    match &args.output {
+    let started = std::time::Instant::now();
+    let stats = match &args.output {
         Some(path) => {
             let file = AtomicFile::create(path).map_err(io_fail)?;
             let mut sink = CsvSink::new(file.writer().map_err(io_fail)?);
-            session.run(&request, &mut sink).map_err(fail)?;
+            let stats = session.run(&request, &mut sink).map_err(fail)?;
             sink.into_inner()
                 .and_then(|mut w| w.flush())
                 .map_err(io_fail)?;
-            file.commit().map_err(io_fail)
+            file.commit().map_err(io_fail)?;
+            stats
         }
         None => {
             let stdout = io::stdout().lock();
             let mut sink = CsvSink::new(stdout);
             match session.run(&request, &mut sink) {
                 // A closed pipe (`| head`) is the reader's choice, not an error.
-                Err(Failure::Output(e)) if e.kind() == io::ErrorKind::BrokenPipe => Ok(()),
-                other => other.map_err(fail),
+                Err(Failure::Output(e)) if e.kind() == io::ErrorKind::BrokenPipe => return Ok(()),
+                other => other.map_err(fail)?,
             }
         }
+    };
+    if args.stats {
+        let method = session.settings(&request).map_or("?", |s| s.method.name());
+        eprintln!(
+            "stats: method {method}, {} steps, {} rejected, {} rate evaluations, {:.3} s",
+            stats.steps,
+            stats.rejected,
+            stats.evaluations,
+            started.elapsed().as_secs_f64()
+        );
     }
+    Ok(())
 }

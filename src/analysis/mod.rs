@@ -9,9 +9,6 @@ use crate::sim::Simulation;
 use crate::sim::linear::LinearError;
 use nalgebra::{Complex, DMatrix, DVector};
 
-/// Relative step of the central differences (about the cube root of machine epsilon).
-const DIFFERENCE_STEP: f64 = 6e-6;
-
 /// The model linearized at one time.
 #[derive(Debug, Clone)]
 pub struct Linearization {
@@ -51,7 +48,7 @@ impl Mode {
 
 /// Linearizes at the simulation's current step (see `Simulation::run_to`).
 pub fn linearize(sim: &mut Simulation, names: Vec<String>) -> Result<Linearization, LinearError> {
-    let jacobian = jacobian(sim)?;
+    let jacobian = sim.jacobian(true)?;
     let modes = modes(&jacobian);
     Ok(Linearization {
         time: sim.time(),
@@ -59,27 +56,6 @@ pub fn linearize(sim: &mut Simulation, names: Vec<String>) -> Result<Linearizati
         jacobian,
         modes,
     })
-}
-
-/// Central differences of the rates, one level at a time.
-fn jacobian(sim: &mut Simulation) -> Result<DMatrix<f64>, LinearError> {
-    let x: Vec<f64> = sim.levels().to_vec();
-    let n = x.len();
-    let mut jacobian = DMatrix::zeros(n, n);
-    let (mut ahead, mut behind) = (vec![0.0; n], vec![0.0; n]);
-    for j in 0..n {
-        let h = DIFFERENCE_STEP * x[j].abs().max(1.0);
-        let mut moved = x.clone();
-        moved[j] = x[j] + h;
-        sim.rates_at(&moved, &mut ahead)?;
-        moved[j] = x[j] - h;
-        sim.rates_at(&moved, &mut behind)?;
-        let width = (x[j] + h) - (x[j] - h);
-        for i in 0..n {
-            jacobian[(i, j)] = (ahead[i] - behind[i]) / width;
-        }
-    }
-    Ok(jacobian)
 }
 
 /// Eigenvalues (sorted fastest first, conjugates together) and their eigenvectors' shares.

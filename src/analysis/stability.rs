@@ -11,6 +11,11 @@ fn amplification(method: Method, z: Complex<f64>) -> f64 {
         Method::Euler => one + z,
         Method::Rk2 => one + z + z * z / 2.0,
         Method::Rk4 => one + z + z * z / 2.0 + z * z * z / 6.0 + z * z * z * z / 24.0,
+        // With a = 1/(1 - γz): R = 1 + 2za + z²a²/2 - za²; |R| <= 1 on the whole left half-plane.
+        Method::Ros2 => {
+            let a = one / (one - z * (1.0 + std::f64::consts::FRAC_1_SQRT_2));
+            one + z * a * 2.0 + z * z * a * a / 2.0 - z * a * a
+        }
     };
     r.norm()
 }
@@ -69,9 +74,10 @@ pub fn stability(linear: &Linearization, method: Method, dt: f64) -> StabilityRe
         .filter(|m| m.eigenvalue.re > 0.0)
         .map(|m| m.eigenvalue)
         .collect();
+    // An A-stable method damps every decaying mode at any step.
     let limit = rest
         .iter()
-        .filter(|m| m.eigenvalue.re < 0.0)
+        .filter(|m| m.eigenvalue.re < 0.0 && !method.a_stable())
         .map(|m| (largest_stable_dt(method, m.eigenvalue), m.eigenvalue))
         .min_by(|a, b| a.0.total_cmp(&b.0));
     StabilityReport {
@@ -95,6 +101,21 @@ mod tests {
         assert!((largest_stable_dt(Method::Euler, lambda) - exact).abs() < 1e-12 * exact);
         let real = Complex::new(-4.0, 0.0);
         assert!((largest_stable_dt(Method::Euler, real) - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn ros2_damps_every_decaying_mode() {
+        for z in [
+            Complex::new(-1e6, 0.0),
+            Complex::new(-1.0, 50.0),
+            Complex::new(-187.5, 29.0),
+        ] {
+            for h in [1e-3, 0.1, 10.0] {
+                assert!(amplification(Method::Ros2, z * h) <= 1.0, "{z} {h}");
+            }
+        }
+        // L-stable: the stiffest modes are damped to nothing.
+        assert!(amplification(Method::Ros2, Complex::new(-1e9, 0.0)) < 1e-6);
     }
 
     #[test]

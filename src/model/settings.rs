@@ -12,18 +12,27 @@ pub enum Method {
     Rk2,
     /// The classic fourth-order Runge-Kutta method.
     Rk4,
+    /// A two-stage Rosenbrock method (ROS2): linearly implicit, L-stable, order 2, for stiff
+    /// models.
+    Ros2,
 }
 
 impl Method {
-    pub const NAMES: [&'static str; 3] = ["euler", "rk2", "rk4"];
+    pub const NAMES: [&'static str; 4] = ["euler", "rk2", "rk4", "ros2"];
 
     pub fn parse(word: &str) -> Option<Method> {
         match word.to_ascii_lowercase().as_str() {
             "euler" => Some(Method::Euler),
             "rk2" | "heun" => Some(Method::Rk2),
             "rk4" => Some(Method::Rk4),
+            "ros2" | "rosenbrock" => Some(Method::Ros2),
             _ => None,
         }
+    }
+
+    /// Whether every decaying linear mode stays stable at any step.
+    pub fn a_stable(self) -> bool {
+        self == Method::Ros2
     }
 
     pub fn name(self) -> &'static str {
@@ -31,6 +40,7 @@ impl Method {
             Method::Euler => "euler",
             Method::Rk2 => "rk2",
             Method::Rk4 => "rk4",
+            Method::Ros2 => "ros2",
         }
     }
 }

@@ -1,12 +1,12 @@
-//! The integration methods: Euler, Heun (RK2) and classic RK4, over the level slots.
+//! The explicit integration methods, Euler, Heun (RK2) and classic RK4, over the level slots.
 
 use super::run::{Ops, Phase, Quantity, RunError, Simulation};
 use crate::model::Method;
 
 /// Scratch vectors for the stages, allocated once per run.
 pub struct Stages {
-    start: Vec<f64>,
-    k: [Vec<f64>; 4],
+    pub(super) start: Vec<f64>,
+    pub(super) k: [Vec<f64>; 4],
 }
 
 impl Stages {
@@ -52,13 +52,19 @@ impl Simulation<'_> {
                 let weights = [(0, sixth), (1, 2.0 * sixth), (2, 2.0 * sixth), (3, sixth)];
                 self.combine(&weights, levels.clone());
             }
+            Method::Ros2 => self.rosenbrock(n)?,
         }
         self.check_levels(levels, n + 1)
     }
 
     /// Sets the levels to `start + Σ w·k`, evaluates the auxiliaries at step time `n` and
     /// stores the rates in `k[into]`.
-    fn stage(&mut self, n: f64, weights: &[(usize, f64)], into: usize) -> Result<(), RunError> {
+    pub(super) fn stage(
+        &mut self,
+        n: f64,
+        weights: &[(usize, f64)],
+        into: usize,
+    ) -> Result<(), RunError> {
         let first = self.program.first_level;
         let levels = first..first + self.program.level_count;
         self.combine(weights, levels);
@@ -68,7 +74,7 @@ impl Simulation<'_> {
     }
 
     /// Levels become the step's start plus `Σ w·k`.
-    fn combine(&mut self, weights: &[(usize, f64)], levels: std::ops::Range<usize>) {
+    pub(super) fn combine(&mut self, weights: &[(usize, f64)], levels: std::ops::Range<usize>) {
         for (i, slot) in levels.enumerate() {
             let delta: f64 = weights.iter().map(|&(k, w)| w * self.stages.k[k][i]).sum();
             self.values[slot] = self.stages.start[i] + delta;
@@ -76,6 +82,7 @@ impl Simulation<'_> {
     }
 
     fn rates(&mut self, into: usize) -> Result<(), RunError> {
+        self.evaluations += 1;
         for (i, (code, var)) in self.program.rates.iter().enumerate() {
             let (rate, var) = (code.eval(&self.values), *var);
             if !rate.is_finite() {

@@ -5,6 +5,7 @@ use super::run::{Ops, Phase, Quantity, RunError, Simulation};
 use crate::eval::TIME_SLOT;
 use crate::eval::compile::CompiledKind;
 use crate::model::VarId;
+use nalgebra::DMatrix;
 
 /// Why rates could not be evaluated for analysis.
 #[derive(Debug)]
@@ -19,6 +20,9 @@ impl From<RunError> for LinearError {
     }
 }
 
+/// Relative step of the central differences (about the cube root of machine epsilon).
+const DIFFERENCE_STEP: f64 = 6e-6;
+
 /// The step for differencing along the flow, relative to the scale of TIME.
 const FLOW_STEP: f64 = 6e-6;
 const MAX_ITERATIONS: usize = 50;
@@ -32,6 +36,47 @@ impl Simulation<'_> {
     /// The variable of each level, in the same order as `levels`.
     pub fn level_vars(&self) -> Vec<VarId> {
         self.program.rates.iter().map(|&(_, v)| v).collect()
+    }
+
+    /// The Jacobian of the rates with respect to the levels at the current state, by central
+    /// differences. With `continuous`, DERIVN(x, 1) is taken as dx/dt (the linearization of
+    /// the model); without, it is held at its value for this step (the Jacobian of the map an
+    /// integrator step actually evaluates).
+    pub fn jacobian(&mut self, continuous: bool) -> Result<DMatrix<f64>, LinearError> {
+        let x: Vec<f64> = self.levels().to_vec();
+        let n = x.len();
+        let mut jacobian = DMatrix::zeros(n, n);
+        let (mut ahead, mut behind) = (vec![0.0; n], vec![0.0; n]);
+        let mut moved = x.clone();
+        for j in 0..n {
+            let h = DIFFERENCE_STEP * x[j].abs().max(1.0);
+            moved[j] = x[j] + h;
+            self.rates_for(&moved, &mut ahead, continuous)?;
+            moved[j] = x[j] - h;
+            self.rates_for(&moved, &mut behind, continuous)?;
+            moved[j] = x[j];
+            let width = (x[j] + h) - (x[j] - h);
+            for i in 0..n {
+                jacobian[(i, j)] = (ahead[i] - behind[i]) / width;
+            }
+        }
+        Ok(jacobian)
+    }
+
+    fn rates_for(
+        &mut self,
+        x: &[f64],
+        out: &mut [f64],
+        continuous: bool,
+    ) -> Result<(), LinearError> {
+        if continuous {
+            return self.rates_at(x, out);
+        }
+        let saved = self.values.clone();
+        let time = self.values[TIME_SLOT as usize];
+        let result = self.frozen_rates(x, time, &[], &[], out);
+        self.values = saved;
+        result
     }
 
     /// The rates `f(x)` of all levels at levels `x` and the current TIME. Once-per-step
@@ -107,6 +152,7 @@ impl Simulation<'_> {
             self.values[slot] = v;
         }
         self.run_ops(Ops::Step, Phase::Frozen)?;
+        self.evaluations += 1;
         for (rate, (code, var)) in out.iter_mut().zip(&self.program.rates) {
             *rate = code.eval(&self.values);
             if !rate.is_finite() {

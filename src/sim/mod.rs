@@ -1,10 +1,11 @@
 //! Running a lowered model: settings, the time grid, the step loop and the integrators.
 
 mod hidden;
+mod implicit;
 mod integrate;
 pub mod linear;
 mod run;
 pub mod settings;
 
-pub use run::{Quantity, RunError, Simulation};
+pub use run::{Quantity, RunError, Simulation, Stats};
 pub use settings::{RunSettings, SettingsError, SettingsOverride, TimeGrid};

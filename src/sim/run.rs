@@ -22,6 +22,20 @@ pub enum RunError {
         value: f64,
     },
     Output(io::Error),
+    /// An implicit method's linear system had no solution.
+    Singular {
+        time: f64,
+    },
+}
+
+/// The work a run took, for `--stats`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Stats {
+    pub steps: u64,
+    /// Steps an adaptive method threw away (none for the fixed-step methods).
+    pub rejected: u64,
+    /// Evaluations of the rates (each integrator stage, each Jacobian column pair).
+    pub evaluations: u64,
 }
 
 /// Which value of a variable went bad.
@@ -108,6 +122,8 @@ pub struct Simulation<'p> {
     pub(super) values: Vec<f64>,
     pub(super) history: Vec<f64>,
     pub(super) seed: u64,
+    /// Rate evaluations so far (every stage and Jacobian column), for `--stats`.
+    pub(super) evaluations: u64,
     pub(super) stages: Stages,
     outputs: Vec<Slot>,
     columns: Vec<String>,
@@ -132,6 +148,7 @@ impl<'p> Simulation<'p> {
             values: lowered.initial.clone(),
             history: vec![0.0; lowered.history_len],
             seed: settings.seed,
+            evaluations: 0,
             stages: Stages::new(levels),
             row: vec![0.0; outputs.len()],
             outputs,
@@ -185,6 +202,15 @@ impl<'p> Simulation<'p> {
 
     pub fn grid(&self) -> &TimeGrid {
         &self.grid
+    }
+
+    /// How much work the run took.
+    pub fn stats(&self) -> Stats {
+        Stats {
+            steps: self.grid.steps,
+            rejected: 0,
+            evaluations: self.evaluations,
+        }
     }
 
     fn initialize(&mut self) -> Result<(), RunError> {

@@ -122,3 +122,58 @@ aux IN = 1.5 + 0.5
 ";
     assert_eq!(column(&run(text), "X"), vec![0.0, 0.25, 0.5, 0.75, 1.0]);
 }
+
+/// Error at t = 4 of logistic growth x' = r x (1 - x/K), whose solution is known.
+fn logistic_error(method: Method, dt: f64) -> f64 {
+    let (r, k, x0, t) = (1.5_f64, 10.0_f64, 0.5_f64, 4.0_f64);
+    let text = format!(
+        "settings stop = {t}, dt = {dt}, save_every = {t}\ninit X = {x0}\nflow X = +dt*{r}*X*(1 - X/{k})"
+    );
+    let x = column(&run_with(&text, &with_method(method)), "X");
+    let exact = k / (1.0 + (k / x0 - 1.0) * (-r * t).exp());
+    (x[1] - exact).abs()
+}
+
+#[test]
+fn every_method_has_its_order_on_logistic_growth() {
+    for (method, order) in [
+        (Method::Euler, 1.0),
+        (Method::Rk2, 2.0),
+        (Method::Rk4, 4.0),
+        (Method::Ros2, 2.0),
+    ] {
+        let measured = (logistic_error(method, 0.02) / logistic_error(method, 0.01)).log2();
+        assert!(
+            (measured - order).abs() < 0.15,
+            "{method:?}: order {measured}"
+        );
+    }
+}
+
+#[test]
+fn ros2_runs_the_stiff_ship_at_twelve_times_eulers_limit() {
+    // Euler is stable on the ship only for dt <= 0.0104; ROS2 at dt = 0.125 stays close to a
+    // fine RK4 run, while Euler at that step produces garbage.
+    let listing = std::fs::read_to_string(root().join("models/ship_autopilot.lst")).unwrap();
+    let at = |method: Method, dt: f64| {
+        let mut request = with_method(method);
+        request.settings.dt = Some(dt);
+        request.vars = Some(vec!["PSI".into()]);
+        column(&run_with(&listing, &request), "PSI")
+    };
+    let fine = at(Method::Rk4, 0.001);
+    let error = |psi: &[f64]| {
+        psi.iter()
+            .zip(&fine)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max)
+    };
+    let ros2 = error(&at(Method::Ros2, 0.125));
+    let euler = error(&at(Method::Euler, 0.125));
+    let peak = fine.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+    assert!(ros2 < 0.005 * peak, "ROS2 error {ros2} of peak {peak}");
+    assert!(
+        euler > 10.0 * ros2,
+        "Euler error {euler} should dwarf ROS2's {ros2}"
+    );
+}

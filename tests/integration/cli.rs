@@ -220,3 +220,23 @@ fn output_files_keep_their_permissions_and_links() {
     let mode = std::fs::metadata(&real).unwrap().permissions().mode() & 0o777;
     assert_eq!(mode, 0o640);
 }
+
+#[test]
+fn stats_report_the_work() {
+    let out = stockflow(&["run", SHIP, "--method", "rk4", "--stats", "--stop", "10"]);
+    assert_eq!(out.status.code(), Some(0));
+    let err = stderr(&out);
+    assert!(
+        err.contains("stats: method rk4, 1000 steps, 0 rejected, 4000 rate evaluations"),
+        "{err}"
+    );
+}
+
+#[test]
+fn the_implicit_method_needs_no_stability_warning() {
+    let out = stockflow(&[
+        "run", SHIP, "--method", "ros2", "--dt", "0.125", "--stop", "1",
+    ]);
+    assert_eq!(out.status.code(), Some(0));
+    assert!(!stderr(&out).contains("stability"), "{}", stderr(&out));
+}
