@@ -213,6 +213,10 @@ impl Session {
             Err(Failure::Other(m) | Failure::Usage(m)) => return Err(m),
             Err(other) => return Err(format!("{other:?}")),
         };
+        if settings.method.adaptive() {
+            // Error control keeps an adaptive method's own steps inside its region.
+            return Ok(None);
+        }
         let report = analysis::stability(&linear, settings.method, settings.dt);
         Ok(match report.limit {
             Some((largest, mode)) if !report.stable() => Some(format!(
@@ -292,6 +296,9 @@ impl Session {
     fn run_failure(&self, e: RunError) -> Failure {
         match e {
             RunError::Output(e) => Failure::Output(e),
+            RunError::StepTooSmall { time } => Failure::Other(format!(
+                "run stopped: rk45 cannot meet its tolerance at TIME = {time} even with a tiny step; loosen --rtol/--atol or check the model there"
+            )),
             RunError::Singular { time } => Failure::Other(format!(
                 "run stopped: the implicit method's linear system is singular at TIME = {time}"
             )),

@@ -57,7 +57,7 @@ struct SettingsArgs {
     stop: Option<f64>,
     #[arg(long)]
     dt: Option<f64>,
-    /// euler, rk2 (Heun) or rk4
+    /// euler, rk2 (Heun), rk4, rk45 (adaptive Dormand-Prince) or ros2 (implicit, for stiff models)
     #[arg(long, value_parser = parse_method)]
     method: Option<Method>,
     /// Time between saved rows (a multiple of dt)
@@ -66,6 +66,12 @@ struct SettingsArgs {
     /// Seed for the noise functions (RANDOM, NORMAL) that give no seed of their own
     #[arg(long)]
     seed: Option<u64>,
+    /// rk45's relative error tolerance per step (default 1e-6)
+    #[arg(long)]
+    rtol: Option<f64>,
+    /// rk45's absolute error tolerance per step (default 1e-9)
+    #[arg(long)]
+    atol: Option<f64>,
     /// Override a const or a level's initial value: NAME=VALUE (repeatable)
     #[arg(long, value_parser = parse_assignment)]
     set: Vec<(String, f64)>,
@@ -81,6 +87,8 @@ impl SettingsArgs {
                 method: self.method,
                 save_every: self.save_every,
                 seed: self.seed,
+                rtol: self.rtol,
+                atol: self.atol,
             },
             set: self.set,
             vars,

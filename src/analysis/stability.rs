@@ -11,6 +11,16 @@ fn amplification(method: Method, z: Complex<f64>) -> f64 {
         Method::Euler => one + z,
         Method::Rk2 => one + z + z * z / 2.0,
         Method::Rk4 => one + z + z * z / 2.0 + z * z * z / 6.0 + z * z * z * z / 24.0,
+        // Dormand-Prince 5(4), the fifth-order solution: the Taylor terms to z^5, and z^6/600.
+        Method::Rk45 => {
+            let z2 = z * z;
+            one + z
+                + z2 / 2.0
+                + z2 * z / 6.0
+                + z2 * z2 / 24.0
+                + z2 * z2 * z / 120.0
+                + z2 * z2 * z2 / 600.0
+        }
         // With a = 1/(1 - γz): R = 1 + 2za + z²a²/2 - za²; |R| <= 1 on the whole left half-plane.
         Method::Ros2 => {
             let a = one / (one - z * (1.0 + std::f64::consts::FRAC_1_SQRT_2));

@@ -38,6 +38,9 @@ pub struct Lowered {
     /// Total length of the memories of hidden states (DERIVN, PREVIOUS, INITIAL, DELAYPPL).
     pub history_len: usize,
     pub tables: Vec<Table>,
+    /// Times where STEP and RAMP with constant times change (STEP at `t0 - dt/2`, where its
+    /// half-step rule flips), sorted: an adaptive method must not step across them.
+    pub breaks: Vec<f64>,
 }
 
 /// Lowers `model`; `overrides` replace a const's value or a level's initial value.
@@ -123,7 +126,13 @@ pub fn lower(
         .filter_map(|h| lowerer.commit(h))
         .collect();
     let history_len = lowerer.memory.iter().map(|m| m.len).sum::<u32>() as usize;
-    let Lowerer { nodes, values, .. } = lowerer;
+    let Lowerer {
+        nodes,
+        values,
+        constant,
+        ..
+    } = lowerer;
+    let breaks = break_times(&nodes, &values, &constant, fixed.dt);
     Ok(Lowered {
         nodes,
         initial: values,
@@ -134,8 +143,28 @@ pub fn lower(
         commit_ops,
         history_len,
         tables: model.tables.clone(),
+        breaks,
         layout,
     })
+}
+
+fn break_times(nodes: &[Node], values: &[f64], fixed: &[bool], dt: f64) -> Vec<f64> {
+    let constant = |a: Arg| {
+        let slot = a.as_slot()? as usize;
+        fixed[slot].then(|| values[slot])
+    };
+    let mut times: Vec<f64> = nodes
+        .iter()
+        .filter_map(|node| match *node {
+            Node::Step(_, t0) => constant(t0).map(|t| t - dt / 2.0),
+            Node::Ramp(_, t0) => constant(t0),
+            _ => None,
+        })
+        .filter(|t| t.is_finite())
+        .collect();
+    times.sort_by(f64::total_cmp);
+    times.dedup();
+    times
 }
 
 fn override_of_level(model: &Model, r: Ref, of: &impl Fn(VarId) -> Option<f64>) -> Option<f64> {

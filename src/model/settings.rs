@@ -12,13 +12,15 @@ pub enum Method {
     Rk2,
     /// The classic fourth-order Runge-Kutta method.
     Rk4,
+    /// Dormand-Prince 5(4) with error control: adaptive steps between the dt grid points.
+    Rk45,
     /// A two-stage Rosenbrock method (ROS2): linearly implicit, L-stable, order 2, for stiff
     /// models.
     Ros2,
 }
 
 impl Method {
-    pub const NAMES: [&'static str; 4] = ["euler", "rk2", "rk4", "ros2"];
+    pub const NAMES: [&'static str; 5] = ["euler", "rk2", "rk4", "rk45", "ros2"];
 
     pub fn parse(word: &str) -> Option<Method> {
         match word.to_ascii_lowercase().as_str() {
@@ -26,8 +28,15 @@ impl Method {
             "rk2" | "heun" => Some(Method::Rk2),
             "rk4" => Some(Method::Rk4),
             "ros2" | "rosenbrock" => Some(Method::Ros2),
+            "rk45" | "dopri" => Some(Method::Rk45),
             _ => None,
         }
+    }
+
+    /// Whether the method picks its own steps (dt is then only the grid of outputs and of
+    /// once-per-step functions).
+    pub fn adaptive(self) -> bool {
+        self == Method::Rk45
     }
 
     /// Whether every decaying linear mode stays stable at any step.
@@ -41,6 +50,7 @@ impl Method {
             Method::Rk2 => "rk2",
             Method::Rk4 => "rk4",
             Method::Ros2 => "ros2",
+            Method::Rk45 => "rk45",
         }
     }
 }
@@ -54,11 +64,22 @@ pub struct FileSettings {
     pub method: Option<Method>,
     pub save_every: Option<f64>,
     pub seed: Option<u64>,
+    pub rtol: Option<f64>,
+    pub atol: Option<f64>,
     /// Where each key was last set, for messages about its value.
     pub spans: Vec<(&'static str, Span)>,
 }
 
-const KEYS: [&str; 6] = ["start", "stop", "dt", "method", "save_every", "seed"];
+const KEYS: [&str; 8] = [
+    "start",
+    "stop",
+    "dt",
+    "method",
+    "save_every",
+    "seed",
+    "rtol",
+    "atol",
+];
 
 impl FileSettings {
     /// Where the listing set `key`.
@@ -87,6 +108,8 @@ impl FileSettings {
             "stop" => self.stop = Some(number()?),
             "dt" => self.dt = Some(number()?),
             "save_every" => self.save_every = Some(number()?),
+            "rtol" => self.rtol = Some(number()?),
+            "atol" => self.atol = Some(number()?),
             "seed" => {
                 let n = number()?;
                 if n < 0.0 || n.fract() != 0.0 || n >= 2f64.powi(53) {

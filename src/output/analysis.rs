@@ -111,6 +111,17 @@ fn verdict(report: &StabilityReport) -> String {
         }
     }
     let method = report.method.name();
+    if report.method.adaptive() {
+        if let Some((largest, mode)) = report.limit {
+            let _ = writeln!(
+                out,
+                "{method} chooses its steps by error control; stability keeps them below {} (the mode {}).",
+                significant(largest),
+                eigenvalue(mode)
+            );
+        }
+        return out;
+    }
     match report.limit {
         Some((largest, mode)) => {
             let state = if report.stable() {

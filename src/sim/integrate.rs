@@ -6,7 +6,7 @@ use crate::model::Method;
 /// Scratch vectors for the stages, allocated once per run.
 pub struct Stages {
     pub(super) start: Vec<f64>,
-    pub(super) k: [Vec<f64>; 4],
+    pub(super) k: [Vec<f64>; 7],
 }
 
 impl Stages {
@@ -53,6 +53,7 @@ impl Simulation<'_> {
                 self.combine(&weights, levels.clone());
             }
             Method::Ros2 => self.rosenbrock(n)?,
+            Method::Rk45 => self.adaptive(n)?,
         }
         self.check_levels(levels, n + 1)
     }
@@ -81,7 +82,7 @@ impl Simulation<'_> {
         }
     }
 
-    fn rates(&mut self, into: usize) -> Result<(), RunError> {
+    pub(super) fn rates(&mut self, into: usize) -> Result<(), RunError> {
         self.evaluations += 1;
         for (i, (code, var)) in self.program.rates.iter().enumerate() {
             let (rate, var) = (code.eval(&self.values), *var);

@@ -1,5 +1,6 @@
 //! Running a lowered model: settings, the time grid, the step loop and the integrators.
 
+mod adaptive;
 mod hidden;
 mod implicit;
 mod integrate;

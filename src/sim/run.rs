@@ -1,5 +1,6 @@
 //! The step loop: initial values, auxiliaries at each step, rows to the sink, errors on NaN.
 
+use super::adaptive::Control;
 use super::hidden::Memory;
 use super::integrate::Stages;
 use super::settings::{RunSettings, TimeGrid};
@@ -24,6 +25,10 @@ pub enum RunError {
     Output(io::Error),
     /// An implicit method's linear system had no solution.
     Singular {
+        time: f64,
+    },
+    /// The adaptive method could not meet its tolerance with any reasonable step.
+    StepTooSmall {
         time: f64,
     },
 }
@@ -115,7 +120,7 @@ impl Program {
 }
 
 pub struct Simulation<'p> {
-    lowered: &'p Lowered,
+    pub(super) lowered: &'p Lowered,
     pub(super) program: Program,
     pub(super) grid: TimeGrid,
     pub(super) method: Method,
@@ -125,6 +130,8 @@ pub struct Simulation<'p> {
     /// Rate evaluations so far (every stage and Jacobian column), for `--stats`.
     pub(super) evaluations: u64,
     pub(super) stages: Stages,
+    /// The adaptive method's tolerances, step and counts.
+    pub(super) control: Control,
     outputs: Vec<Slot>,
     columns: Vec<String>,
     row: Vec<f64>,
@@ -149,6 +156,7 @@ impl<'p> Simulation<'p> {
             history: vec![0.0; lowered.history_len],
             seed: settings.seed,
             evaluations: 0,
+            control: Control::new(settings, grid.dt),
             stages: Stages::new(levels),
             row: vec![0.0; outputs.len()],
             outputs,
@@ -206,9 +214,14 @@ impl<'p> Simulation<'p> {
 
     /// How much work the run took.
     pub fn stats(&self) -> Stats {
+        let adaptive = self.method.adaptive();
         Stats {
-            steps: self.grid.steps,
-            rejected: 0,
+            steps: if adaptive {
+                self.control.accepted
+            } else {
+                self.grid.steps
+            },
+            rejected: self.control.rejected,
             evaluations: self.evaluations,
         }
     }

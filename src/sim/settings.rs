@@ -5,6 +5,10 @@ use crate::model::{FileSettings, Method};
 /// The noise seed when neither the listing nor the command line gives one.
 pub const DEFAULT_SEED: u64 = 1;
 
+/// The adaptive method's default tolerances.
+pub const DEFAULT_RTOL: f64 = 1e-6;
+pub const DEFAULT_ATOL: f64 = 1e-9;
+
 /// Settings given outside the listing (command line, REPL); `None` keeps the listing's.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct SettingsOverride {
@@ -14,6 +18,8 @@ pub struct SettingsOverride {
     pub method: Option<Method>,
     pub save_every: Option<f64>,
     pub seed: Option<u64>,
+    pub rtol: Option<f64>,
+    pub atol: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -26,6 +32,9 @@ pub struct RunSettings {
     pub save_every: f64,
     /// Seeds the noise of calls that give no seed of their own.
     pub seed: u64,
+    /// The adaptive method's relative and absolute error tolerances per step.
+    pub rtol: f64,
+    pub atol: f64,
 }
 
 impl RunSettings {
@@ -55,6 +64,8 @@ impl RunSettings {
             method: over.method.or(file.method).unwrap_or_default(),
             save_every: over.save_every.or(file.save_every).unwrap_or(dt),
             seed: over.seed.or(file.seed).unwrap_or(DEFAULT_SEED),
+            rtol: over.rtol.or(file.rtol).unwrap_or(DEFAULT_RTOL),
+            atol: over.atol.or(file.atol).unwrap_or(DEFAULT_ATOL),
         };
         settings.grid()?;
         Ok(settings)
@@ -88,6 +99,14 @@ impl RunSettings {
         }
         if dt <= 0.0 {
             return fail("dt", format!("dt must be positive, found {dt}"));
+        }
+        for (key, value) in [("rtol", self.rtol), ("atol", self.atol)] {
+            if !(value.is_finite() && value > 0.0) {
+                return fail(
+                    key,
+                    format!("{key} must be a positive number, found {value}"),
+                );
+            }
         }
         if stop < start {
             return fail(
@@ -127,7 +146,7 @@ impl RunSettings {
 #[derive(Debug, Clone, PartialEq)]
 pub struct SettingsError {
     pub message: String,
-    /// The setting at fault (`start`, `stop`, `dt`, `save_every`), where one is.
+    /// The setting at fault (`start`, `stop`, `dt`, `save_every`, `rtol`, `atol`), where one is.
     pub key: Option<&'static str>,
     /// Stop or dt was given nowhere (a listing may leave them to the command line).
     pub missing: bool,
@@ -141,6 +160,8 @@ impl SettingsOverride {
             "stop" => self.stop.is_some(),
             "dt" => self.dt.is_some(),
             "save_every" => self.save_every.is_some(),
+            "rtol" => self.rtol.is_some(),
+            "atol" => self.atol.is_some(),
             _ => false,
         }
     }
@@ -202,6 +223,8 @@ mod tests {
             method: Method::Euler,
             save_every,
             seed: DEFAULT_SEED,
+            rtol: DEFAULT_RTOL,
+            atol: DEFAULT_ATOL,
         }
     }
 

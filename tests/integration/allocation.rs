@@ -51,7 +51,8 @@ impl Sink for Checksum {
 fn the_step_loop_does_not_allocate() {
     let listing = std::fs::read_to_string(root().join("models/ship_autopilot.lst")).unwrap();
     let session = session(&listing);
-    for method in ["euler", "rk4"] {
+    // ROS2 is left out: it factors a small matrix every step (docs/simulation.md).
+    for method in ["euler", "rk4", "rk45"] {
         let settings = RunSettings {
             method: stockflow::model::Method::parse(method).unwrap(),
             ..session.settings(&Default::default()).unwrap()

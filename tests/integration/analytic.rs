@@ -177,3 +177,47 @@ fn ros2_runs_the_stiff_ship_at_twelve_times_eulers_limit() {
         "Euler error {euler} should dwarf ROS2's {ros2}"
     );
 }
+
+#[test]
+fn rk45_meets_its_tolerance_on_logistic_growth() {
+    let (r, k, x0) = (1.5_f64, 10.0_f64, 0.5_f64);
+    for rtol in [1e-5, 1e-8] {
+        let text = format!(
+            "settings stop = 4, dt = 1, method = rk45, rtol = {rtol}, atol = 1e-12\ninit X = {x0}\nflow X = +dt*{r}*X*(1 - X/{k})"
+        );
+        let table = run(&text);
+        for (t, x) in table.times.iter().zip(column(&table, "X")) {
+            let exact = k / (1.0 + (k / x0 - 1.0) * (-r * t).exp());
+            // Local tolerances add up over the steps: allow a modest multiple.
+            assert!(
+                (x - exact).abs() <= 50.0 * rtol * exact,
+                "rtol {rtol}, t = {t}: {x} vs {exact}"
+            );
+        }
+    }
+}
+
+#[test]
+fn rk45_stops_at_the_times_where_step_and_ramp_change() {
+    // With dt = 1, STEP(1, 2.5) changes where TIME + dt/2 passes 2.5, at TIME = 2; RAMP(1, 3)
+    // bends at 3. X' = STEP + RAMP gives X(5) = 3 + (5-3)^2/2 = 5 exactly.
+    let text = "settings stop = 5, dt = 1, method = rk45\ninit X = 0\nflow X = +dt*(STEP(1, 2.5) + RAMP(1, 3))";
+    let x = column(&run(text), "X");
+    assert!((x[5] - 5.0).abs() < 1e-9, "{}", x[5]);
+    assert!(
+        (x[2] - 0.0).abs() < 1e-12 && (x[3] - 1.0).abs() < 1e-9,
+        "{x:?}"
+    );
+}
+
+#[test]
+fn rk45_keeps_the_meaning_of_pulse() {
+    let text =
+        "settings stop = 6, dt = 0.5, method = rk45\ninit L = 0\nflow L = +dt*PULSE(5, 1, 2)";
+    let l = column(&run(text), "L");
+    // Events at 1, 3, 5: after each, the level is 5 higher.
+    assert!(
+        (l[3] - 5.0).abs() < 1e-9 && (l[7] - 10.0).abs() < 1e-9 && (l[11] - 15.0).abs() < 1e-9,
+        "{l:?}"
+    );
+}

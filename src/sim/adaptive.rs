@@ -1,0 +1,203 @@
+//! RK45: Dormand-Prince 5(4) with error control, stepping adaptively between the dt grid
+//! points (where outputs are saved and once-per-step functions update) and never across the
+//! times where STEP and RAMP change.
+
+use super::run::{Ops, Phase, RunError, Simulation};
+use super::settings::RunSettings;
+use crate::eval::TIME_SLOT;
+
+/// The adaptive method's tolerances, its current step and what it has done.
+#[derive(Debug, Clone, Copy)]
+pub struct Control {
+    rtol: f64,
+    atol: f64,
+    /// The step to try next.
+    step: f64,
+    pub accepted: u64,
+    pub rejected: u64,
+}
+
+impl Control {
+    pub fn new(settings: &RunSettings, dt: f64) -> Self {
+        Control {
+            rtol: settings.rtol,
+            atol: settings.atol,
+            step: dt,
+            accepted: 0,
+            rejected: 0,
+        }
+    }
+}
+
+// The Dormand-Prince tableau: nodes, stage weights, fifth-order weights and the difference
+// between the fifth- and fourth-order weights (the error estimate).
+const C: [f64; 7] = [0.0, 1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0, 1.0, 1.0];
+const A: [&[f64]; 7] = [
+    &[],
+    &[1.0 / 5.0],
+    &[3.0 / 40.0, 9.0 / 40.0],
+    &[44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0],
+    &[
+        19372.0 / 6561.0,
+        -25360.0 / 2187.0,
+        64448.0 / 6561.0,
+        -212.0 / 729.0,
+    ],
+    &[
+        9017.0 / 3168.0,
+        -355.0 / 33.0,
+        46732.0 / 5247.0,
+        49.0 / 176.0,
+        -5103.0 / 18656.0,
+    ],
+    &[
+        35.0 / 384.0,
+        0.0,
+        500.0 / 1113.0,
+        125.0 / 192.0,
+        -2187.0 / 6784.0,
+        11.0 / 84.0,
+    ],
+];
+const E: [f64; 7] = [
+    71.0 / 57600.0,
+    0.0,
+    -71.0 / 16695.0,
+    71.0 / 1920.0,
+    -17253.0 / 339200.0,
+    22.0 / 525.0,
+    -1.0 / 40.0,
+];
+
+/// Steps shrink at most 5-fold and grow at most 5-fold at a time.
+const SHRINK: f64 = 0.2;
+const GROW: f64 = 5.0;
+const SAFETY: f64 = 0.9;
+
+impl Simulation<'_> {
+    /// Integrates from grid step `n` to `n + 1`; `k[0]` holds the rates at the start.
+    pub(super) fn adaptive(&mut self, n: u64) -> Result<(), RunError> {
+        let (from, to) = (self.grid.at(n as f64), self.grid.at(n as f64 + 1.0));
+        let near = |a: f64, b: f64| (a - b).abs() <= 1e-12 * a.abs().max(1.0);
+        let lowered = self.lowered;
+        // A break on the grid point itself: the step-start rates are the old side's.
+        let mut fresh = lowered.breaks.iter().any(|&b| near(b, from));
+        let inside = lowered
+            .breaks
+            .iter()
+            .copied()
+            .filter(|&b| b > from && b < to && !near(b, from) && !near(b, to));
+        let mut at = from;
+        for end in inside.chain(std::iter::once(to)) {
+            at = self.integrate_to(at, end, fresh)?;
+            fresh = true;
+        }
+        Ok(())
+    }
+
+    /// Adaptive steps from `from` to exactly `to`. After a break the rates at `from` are
+    /// evaluated afresh, just after it: at the break itself a STEP still has its old value.
+    fn integrate_to(&mut self, from: f64, to: f64, fresh: bool) -> Result<f64, RunError> {
+        let mut at = from;
+        if fresh {
+            self.stage_at(at.next_up(), &[], 0)?;
+        }
+        let span = to - from;
+        while at < to {
+            let remaining = to - at;
+            let h = self.control.step.min(remaining);
+            let last = h >= remaining * (1.0 - 1e-12);
+            match self.try_step(at, if last { remaining } else { h })? {
+                Some(error) if error <= 1.0 => {
+                    self.control.accepted += 1;
+                    at = if last { to } else { at + h };
+                    // First same as last: the rates at the new point are stage 7's.
+                    self.stages.k.swap(0, 6);
+                    self.control.step = grown(h, error);
+                }
+                outcome => {
+                    self.control.rejected += 1;
+                    let shrunk = match outcome {
+                        Some(error) => shrunk(h, error),
+                        None => h * SHRINK,
+                    };
+                    if shrunk < 1e-12 * span.max(f64::MIN_POSITIVE) {
+                        return Err(RunError::StepTooSmall { time: at });
+                    }
+                    self.control.step = shrunk;
+                    self.restore_start(at)?;
+                }
+            }
+        }
+        Ok(to)
+    }
+
+    /// One Dormand-Prince step of `h` from `at`: the error norm, or `None` when a stage was
+    /// not finite (the step is then too large). On acceptance the levels hold the new values.
+    fn try_step(&mut self, at: f64, h: f64) -> Result<Option<f64>, RunError> {
+        let first = self.program.first_level;
+        let count = self.program.level_count;
+        self.stages
+            .start
+            .copy_from_slice(&self.values[first..first + count]);
+        let mut weights = [(0, 0.0); 6];
+        for stage in 1..7 {
+            for (j, a) in A[stage].iter().enumerate() {
+                weights[j] = (j, a * h);
+            }
+            match self.stage_at(at + C[stage] * h, &weights[..stage], stage) {
+                Ok(()) => {}
+                Err(RunError::NotFinite { .. }) => return Ok(None),
+                Err(other) => return Err(other),
+            }
+        }
+        // The levels now hold the fifth-order solution (stage 7's point).
+        let mut sum = 0.0;
+        for i in 0..count {
+            let estimate: f64 = (0..7).map(|j| E[j] * self.stages.k[j][i]).sum::<f64>() * h;
+            let (old, new) = (self.stages.start[i], self.values[first + i]);
+            let scale = self.control.atol + self.control.rtol * old.abs().max(new.abs());
+            sum += (estimate / scale).powi(2);
+        }
+        Ok(Some((sum / count.max(1) as f64).sqrt()))
+    }
+
+    /// Levels at `start + Σ w·k`, TIME at `time`, auxiliaries and rates into `k[into]`.
+    fn stage_at(
+        &mut self,
+        time: f64,
+        weights: &[(usize, f64)],
+        into: usize,
+    ) -> Result<(), RunError> {
+        let first = self.program.first_level;
+        let levels = first..first + self.program.level_count;
+        if !weights.is_empty() {
+            self.combine(weights, levels);
+        }
+        self.values[TIME_SLOT as usize] = time;
+        self.run_ops(Ops::Stage, Phase::Stage)?;
+        self.rates(into)
+    }
+
+    /// Puts the levels back to the step's start after a rejected step.
+    fn restore_start(&mut self, at: f64) -> Result<(), RunError> {
+        let first = self.program.first_level;
+        let count = self.program.level_count;
+        self.values[first..first + count].copy_from_slice(&self.stages.start);
+        self.values[TIME_SLOT as usize] = at;
+        Ok(())
+    }
+}
+
+fn grown(h: f64, error: f64) -> f64 {
+    let factor = if error == 0.0 {
+        GROW
+    } else {
+        SAFETY * error.powf(-0.2)
+    };
+    h * factor.clamp(SHRINK, GROW)
+}
+
+fn shrunk(h: f64, error: f64) -> f64 {
+    h * (SAFETY * error.powf(-0.2)).clamp(SHRINK, 1.0)
+}
