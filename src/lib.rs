@@ -6,10 +6,12 @@
 
 pub mod analysis;
 pub mod builtins;
+pub mod compare;
 pub mod diagnostic;
 pub mod eval;
 pub mod model;
 pub mod output;
+pub mod regress;
 pub mod report;
 pub mod sim;
 pub mod syntax;

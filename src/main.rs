@@ -4,6 +4,7 @@ use clap::{Parser, Subcommand};
 use std::io::{self, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
+use stockflow::compare::{Series, Tolerance};
 use stockflow::model::Method;
 use stockflow::output::{AtomicFile, CsvSink};
 use stockflow::sim::SettingsOverride;
@@ -31,6 +32,45 @@ enum Command {
     },
     /// Linearize at a time: Jacobian, eigenvalues, modes, and the stable time steps.
     Linearize(LinearizeArgs),
+    /// Run every model that has a golden file beside it (NAME.golden.csv) and compare.
+    Test {
+        /// Models or directories (searched recursively); default: the current directory
+        paths: Vec<PathBuf>,
+        /// Write or rewrite the golden files instead of comparing
+        #[arg(long)]
+        bless: bool,
+        #[command(flatten)]
+        tolerance: ToleranceArgs,
+    },
+    /// Compare two CSV outputs (ours or another tool's) variable by variable.
+    Compare {
+        expected: PathBuf,
+        actual: PathBuf,
+        /// Comma-separated variables to compare (default: every column of the first file)
+        #[arg(long, value_delimiter = ',', value_parser = trimmed)]
+        vars: Option<Vec<String>>,
+        #[command(flatten)]
+        tolerance: ToleranceArgs,
+    },
+}
+
+#[derive(clap::Args)]
+struct ToleranceArgs {
+    /// Relative tolerance of the comparison
+    #[arg(long, default_value_t = Tolerance::DEFAULT.rtol)]
+    rtol: f64,
+    /// Absolute tolerance of the comparison
+    #[arg(long, default_value_t = Tolerance::DEFAULT.atol)]
+    atol: f64,
+}
+
+impl ToleranceArgs {
+    fn tolerance(&self) -> Tolerance {
+        Tolerance {
+            rtol: self.rtol,
+            atol: self.atol,
+        }
+    }
 }
 
 #[derive(clap::Args)]
@@ -147,6 +187,17 @@ fn main() -> ExitCode {
             Command::Check { file } => check(&file),
             Command::Run(args) => run(args),
             Command::Linearize(args) => linearize(args),
+            Command::Test {
+                paths,
+                bless,
+                tolerance,
+            } => test(paths, bless, tolerance.tolerance()),
+            Command::Compare {
+                expected,
+                actual,
+                vars,
+                tolerance,
+            } => compare(&expected, &actual, vars, tolerance.tolerance()),
         });
     let outcome = match worker.map(|w| w.join()) {
         Ok(Ok(outcome)) => outcome,
@@ -243,6 +294,92 @@ fn linearize(args: LinearizeArgs) -> Outcome {
     };
     print_stdout(&text);
     Ok(())
+}
+
+/// A failure of a command that has no listing to point into.
+fn plain(message: String) -> Box<Failed> {
+    Failed::new(
+        stockflow::report::Source::new("", ""),
+        Failure::Other(message),
+    )
+}
+
+fn test(paths: Vec<PathBuf>, bless: bool, tolerance: Tolerance) -> Outcome {
+    use stockflow::regress::{self, Outcome as Test};
+    let paths = if paths.is_empty() {
+        vec![PathBuf::from(".")]
+    } else {
+        paths
+    };
+    let models = regress::find_models(&paths).map_err(plain)?;
+    let (mut passed, mut failed, mut without) = (0, 0, 0);
+    let mut out = String::new();
+    for model in &models {
+        let name = model.display();
+        let outcome = if bless {
+            regress::bless(model)
+        } else {
+            regress::check(model, tolerance)
+        };
+        match outcome {
+            Test::Passed => {
+                passed += 1;
+                out += &format!("pass {name}\n");
+            }
+            Test::Failed(comparison) => {
+                failed += 1;
+                out += &format!("FAIL {name}\n{}", comparison.report());
+            }
+            Test::Broken(why) => {
+                failed += 1;
+                out += &format!("FAIL {name}\n{why}\n");
+            }
+            Test::NoGolden => without += 1,
+            Test::Created => out += &format!("created {}\n", regress::golden_path(model).display()),
+            Test::Updated => out += &format!("updated {}\n", regress::golden_path(model).display()),
+            Test::Unchanged => {
+                out += &format!("unchanged {}\n", regress::golden_path(model).display())
+            }
+        }
+    }
+    if !bless {
+        if without > 0 {
+            out += &format!(
+                "({without} models without a golden file; `stockflow test --bless` makes them)\n"
+            );
+        }
+        out += &format!("{passed} passed, {failed} failed\n");
+    }
+    print_stdout(&out);
+    if failed > 0 {
+        return Err(plain(format!(
+            "{failed} of {} models failed",
+            passed + failed
+        )));
+    }
+    Ok(())
+}
+
+fn compare(
+    expected: &PathBuf,
+    actual: &PathBuf,
+    vars: Option<Vec<String>>,
+    tolerance: Tolerance,
+) -> Outcome {
+    let read = |path: &PathBuf| {
+        std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read {}: {e}", path.display()))
+            .and_then(|text| Series::parse(&text).map_err(|e| format!("{}: {e}", path.display())))
+            .map_err(plain)
+    };
+    let (a, b) = (read(expected)?, read(actual)?);
+    let comparison = stockflow::compare::compare(&a, &b, tolerance, vars.as_deref());
+    if comparison.passed() {
+        print_stdout("the outputs agree\n");
+        return Ok(());
+    }
+    print_stdout(&comparison.report());
+    Err(plain("the outputs differ".into()))
 }
 
 /// Prints to stdout; a reader that has gone (`| head`) is not an error.

@@ -7,6 +7,7 @@ mod analytic;
 mod builtins;
 mod cli;
 mod failures;
+mod gallery;
 mod golden;
 mod library;
 mod reference;

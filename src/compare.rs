@@ -1,0 +1,237 @@
+//! Comparing two runs' CSV outputs variable by variable, with absolute and relative tolerance.
+
+use std::fmt::Write;
+
+/// A table read from CSV: our output or another tool's (Vensim, PySD, Simlin exports).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Series {
+    /// Column names after the time column.
+    pub columns: Vec<String>,
+    pub times: Vec<f64>,
+    /// One row per time, values in column order.
+    pub rows: Vec<Vec<f64>>,
+}
+
+impl Series {
+    /// Reads CSV or TSV text: lines starting with `#` are comments; the first column must
+    /// be named `time` (any case).
+    pub fn parse(text: &str) -> Result<Series, String> {
+        let body: Vec<&str> = text
+            .lines()
+            .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+            .collect();
+        let header = body.first().ok_or("no header line")?;
+        let delimiter = if header.contains('\t') { b'\t' } else { b',' };
+        let joined = body.join("\n");
+        let mut reader = csv::ReaderBuilder::new()
+            .delimiter(delimiter)
+            .trim(csv::Trim::All)
+            .has_headers(false)
+            .flexible(true)
+            .from_reader(joined.as_bytes())
+            .into_records();
+        let names: Vec<String> = match reader.next() {
+            Some(Ok(r)) => r.iter().map(str::to_string).collect(),
+            _ => return Err("no header line".into()),
+        };
+        if !names
+            .first()
+            .is_some_and(|n| n.eq_ignore_ascii_case("time"))
+        {
+            return Err(format!(
+                "the first column is `{}`, not `time`",
+                names.first().map_or("", |n| n)
+            ));
+        }
+        let (mut times, mut rows) = (Vec::new(), Vec::new());
+        for (line, record) in reader.by_ref().enumerate() {
+            let record = record.map_err(|e| format!("row {}: {e}", line + 1))?;
+            let values: Vec<f64> = record
+                .iter()
+                .map(|x| {
+                    x.parse::<f64>()
+                        .map_err(|_| format!("row {}: `{x}` is not a number", line + 1))
+                })
+                .collect::<Result<_, _>>()?;
+            if values.len() != names.len() {
+                return Err(format!(
+                    "row {} has {} fields, the header {}",
+                    line + 1,
+                    values.len(),
+                    names.len()
+                ));
+            }
+            times.push(values[0]);
+            rows.push(values[1..].to_vec());
+        }
+        Ok(Series {
+            columns: names[1..].to_vec(),
+            times,
+            rows,
+        })
+    }
+
+    fn column(&self, name: &str) -> Option<usize> {
+        self.columns
+            .iter()
+            .position(|c| c.eq_ignore_ascii_case(name))
+    }
+}
+
+/// When two values count as equal: `|a - b| <= atol` or `|a - b| <= rtol * max(|a|, |b|)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tolerance {
+    pub rtol: f64,
+    pub atol: f64,
+}
+
+impl Tolerance {
+    pub const DEFAULT: Tolerance = Tolerance {
+        rtol: 1e-9,
+        atol: 1e-12,
+    };
+
+    pub fn equal(&self, a: f64, b: f64) -> bool {
+        let diff = (a - b).abs();
+        diff <= self.atol || diff <= self.rtol * a.abs().max(b.abs()) || (a.is_nan() && b.is_nan())
+    }
+}
+
+/// How one variable differs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Difference {
+    pub variable: String,
+    pub max_abs: f64,
+    pub max_rel: f64,
+    /// The first time at which the values are not equal within tolerance.
+    pub first_time: f64,
+}
+
+/// The outcome of comparing an expected series with an actual one.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Comparison {
+    /// Problems of shape: missing columns, different row counts or time points.
+    pub problems: Vec<String>,
+    pub differences: Vec<Difference>,
+}
+
+impl Comparison {
+    pub fn passed(&self) -> bool {
+        self.problems.is_empty() && self.differences.is_empty()
+    }
+
+    pub fn report(&self) -> String {
+        let mut out = String::new();
+        for p in &self.problems {
+            let _ = writeln!(out, "  {p}");
+        }
+        for d in &self.differences {
+            let _ = writeln!(
+                out,
+                "  {}: max abs error {:e}, max rel error {:e}, first differs at time {}",
+                d.variable, d.max_abs, d.max_rel, d.first_time
+            );
+        }
+        out
+    }
+}
+
+/// Compares `actual` with `expected` for `vars` (default: every expected column).
+pub fn compare(
+    expected: &Series,
+    actual: &Series,
+    tolerance: Tolerance,
+    vars: Option<&[String]>,
+) -> Comparison {
+    let mut result = Comparison::default();
+    let names: Vec<String> = vars.map_or_else(|| expected.columns.clone(), <[String]>::to_vec);
+    if expected.times.len() != actual.times.len() {
+        result.problems.push(format!(
+            "{} rows expected, {} found",
+            expected.times.len(),
+            actual.times.len()
+        ));
+    }
+    if let Some((e, a)) = expected
+        .times
+        .iter()
+        .zip(&actual.times)
+        .find(|(e, a)| !Tolerance::DEFAULT.equal(**e, **a))
+    {
+        result
+            .problems
+            .push(format!("time points differ: {e} expected, {a} found"));
+    }
+    for name in &names {
+        let (Some(e), Some(a)) = (expected.column(name), actual.column(name)) else {
+            let side = if expected.column(name).is_none() {
+                "expected"
+            } else {
+                "actual"
+            };
+            result
+                .problems
+                .push(format!("column `{name}` is missing from the {side} output"));
+            continue;
+        };
+        let mut difference: Option<Difference> = None;
+        for ((t, er), ar) in expected.times.iter().zip(&expected.rows).zip(&actual.rows) {
+            let (x, y) = (er[e], ar[a]);
+            if tolerance.equal(x, y) {
+                continue;
+            }
+            let abs = (x - y).abs();
+            let rel = abs / x.abs().max(y.abs());
+            let d = difference.get_or_insert(Difference {
+                variable: name.clone(),
+                max_abs: 0.0,
+                max_rel: 0.0,
+                first_time: *t,
+            });
+            d.max_abs = d.max_abs.max(abs);
+            d.max_rel = d.max_rel.max(rel);
+        }
+        result.differences.extend(difference);
+    }
+    result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reads_other_tools_exports() {
+        let tsv = "Time\tStock\tFlow\n0\t1\t0.5\n1\t1.5\t0.25\n";
+        let s = Series::parse(tsv).unwrap();
+        assert_eq!(s.columns, vec!["Stock", "Flow"]);
+        assert_eq!(s.times, vec![0.0, 1.0]);
+        assert!(Series::parse("when,x\n0,1\n").is_err());
+    }
+
+    #[test]
+    fn reports_what_differs_and_where() {
+        let a = Series::parse("time,x,y\n0,1,2\n1,2,3\n2,3,4\n").unwrap();
+        let b = Series::parse("# comment\ntime,x,y\n0,1,2\n1,2,3.5\n2,3,4.5\n").unwrap();
+        let c = compare(&a, &b, Tolerance::DEFAULT, None);
+        assert!(c.problems.is_empty());
+        assert_eq!(c.differences.len(), 1);
+        let d = &c.differences[0];
+        assert_eq!(
+            (d.variable.as_str(), d.max_abs, d.first_time),
+            ("y", 0.5, 1.0)
+        );
+        let short = Series::parse("time,x\n0,1\n").unwrap();
+        let c = compare(&a, &short, Tolerance::DEFAULT, None);
+        assert!(
+            c.problems
+                .iter()
+                .any(|p| p.contains("3 rows expected, 1 found"))
+        );
+        assert!(
+            c.problems
+                .iter()
+                .any(|p| p.contains("`y` is missing from the actual"))
+        );
+    }
+}

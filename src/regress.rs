@@ -1,0 +1,183 @@
+//! Golden-output regression testing for users: `NAME.lst` beside `NAME.golden.csv`, the golden
+//! file recording the settings it was made with.
+
+use crate::compare::{Comparison, Series, Tolerance, compare};
+use crate::model::Method;
+use crate::output::CsvSink;
+use crate::sim::SettingsOverride;
+use crate::{RunRequest, Session};
+use std::path::{Path, PathBuf};
+
+const SETTINGS_PREFIX: &str = "# settings:";
+
+/// The golden file of a model: `NAME.golden.csv` beside `NAME.lst`.
+pub fn golden_path(model: &Path) -> PathBuf {
+    model.with_extension("golden.csv")
+}
+
+/// Every `*.lst` under `paths` (directories searched recursively), sorted.
+pub fn find_models(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
+    let mut found = Vec::new();
+    for path in paths {
+        collect(path, &mut found).map_err(|e| format!("{}: {e}", path.display()))?;
+    }
+    found.sort();
+    found.dedup();
+    Ok(found)
+}
+
+fn collect(path: &Path, found: &mut Vec<PathBuf>) -> std::io::Result<()> {
+    if path.is_dir() {
+        for entry in std::fs::read_dir(path)? {
+            collect(&entry?.path(), found)?;
+        }
+    } else if path.extension().is_some_and(|e| e == "lst") {
+        found.push(path.to_path_buf());
+    } else if !path.exists() {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::NotFound,
+            "no such file or directory",
+        ));
+    }
+    Ok(())
+}
+
+/// What testing one model came to.
+#[derive(Debug)]
+pub enum Outcome {
+    Passed,
+    Failed(Comparison),
+    /// The model or its golden file could not be used (the message says why).
+    Broken(String),
+    NoGolden,
+    Created,
+    Updated,
+    Unchanged,
+}
+
+/// Runs `model` with the settings its golden file records and compares.
+pub fn check(model: &Path, tolerance: Tolerance) -> Outcome {
+    let golden = match std::fs::read_to_string(golden_path(model)) {
+        Ok(text) => text,
+        Err(_) => return Outcome::NoGolden,
+    };
+    let settings = match recorded_settings(&golden) {
+        Ok(s) => s,
+        Err(e) => return Outcome::Broken(format!("{}: {e}", golden_path(model).display())),
+    };
+    let expected = match Series::parse(&golden) {
+        Ok(s) => s,
+        Err(e) => return Outcome::Broken(format!("{}: {e}", golden_path(model).display())),
+    };
+    let request = RunRequest {
+        settings,
+        vars: Some(expected.columns.clone()),
+        ..Default::default()
+    };
+    let actual = match run_csv(model, &request) {
+        Ok((_, csv)) => Series::parse(&csv).expect("our own CSV parses"),
+        Err(e) => return Outcome::Broken(e),
+    };
+    let comparison = compare(&expected, &actual, tolerance, None);
+    if comparison.passed() {
+        Outcome::Passed
+    } else {
+        Outcome::Failed(comparison)
+    }
+}
+
+/// Writes (or rewrites) the golden file of `model` from a run with the listing's settings.
+pub fn bless(model: &Path) -> Outcome {
+    let (header, csv) = match run_csv(model, &RunRequest::default()) {
+        Ok(result) => result,
+        Err(e) => return Outcome::Broken(e),
+    };
+    let path = golden_path(model);
+    let text = format!(
+        "# stockflow golden output of {}; regenerate: stockflow test --bless {}\n{header}\n{csv}",
+        model
+            .file_name()
+            .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
+        model.display()
+    );
+    let previous = std::fs::read_to_string(&path).ok();
+    if previous.as_deref() == Some(text.as_str()) {
+        return Outcome::Unchanged;
+    }
+    if let Err(e) = std::fs::write(&path, text) {
+        return Outcome::Broken(format!("{}: {e}", path.display()));
+    }
+    if previous.is_some() {
+        Outcome::Updated
+    } else {
+        Outcome::Created
+    }
+}
+
+/// Runs a model into CSV text, with the settings line that records how.
+fn run_csv(model: &Path, request: &RunRequest) -> Result<(String, String), String> {
+    let session = Session::open(&model.to_string_lossy()).map_err(|f| f.render())?;
+    let settings = session
+        .settings(request)
+        .map_err(|f| f.render(&session.source))?;
+    let mut sink = CsvSink::new(Vec::new());
+    session
+        .run(request, &mut sink)
+        .map_err(|f| f.render(&session.source))?;
+    let csv = String::from_utf8(sink.into_inner().map_err(|e| e.to_string())?)
+        .expect("CSV output is UTF-8");
+    let number = |x: f64| ryu::Buffer::new().format(x).to_string();
+    let header = format!(
+        "{SETTINGS_PREFIX} start={} stop={} dt={} method={} save_every={} seed={} rtol={} atol={}",
+        number(settings.start),
+        number(settings.stop),
+        number(settings.dt),
+        settings.method.name(),
+        number(settings.save_every),
+        settings.seed,
+        number(settings.rtol),
+        number(settings.atol)
+    );
+    Ok((header, csv))
+}
+
+/// The settings a golden file was made with.
+fn recorded_settings(golden: &str) -> Result<SettingsOverride, String> {
+    let line = golden
+        .lines()
+        .find_map(|l| l.strip_prefix(SETTINGS_PREFIX))
+        .ok_or("no `# settings:` line: rewrite it with `stockflow test --bless`")?;
+    let mut settings = SettingsOverride::default();
+    for pair in line.split_whitespace() {
+        let (key, value) = pair
+            .split_once('=')
+            .ok_or_else(|| format!("bad setting `{pair}`"))?;
+        let number = || {
+            value
+                .parse::<f64>()
+                .map_err(|_| format!("bad value in `{pair}`"))
+        };
+        match key {
+            "start" => settings.start = Some(number()?),
+            "stop" => settings.stop = Some(number()?),
+            "dt" => settings.dt = Some(number()?),
+            "save_every" => settings.save_every = Some(number()?),
+            "rtol" => settings.rtol = Some(number()?),
+            "atol" => settings.atol = Some(number()?),
+            "seed" => {
+                settings.seed = Some(
+                    value
+                        .parse()
+                        .map_err(|_| format!("bad value in `{pair}`"))?,
+                )
+            }
+            "method" => {
+                settings.method = Some(
+                    Method::parse(value).ok_or_else(|| format!("unknown method in `{pair}`"))?,
+                )
+            }
+            _ => return Err(format!("unknown setting `{key}`")),
+        }
+    }
+    Ok(settings)
+}
