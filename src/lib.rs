@@ -154,6 +154,16 @@ impl Session {
         request: &RunRequest,
         sink: &mut S,
     ) -> Result<Stats, Failure> {
+        self.run_reporting(request, sink, &mut |_, _| {})
+    }
+
+    /// As `run`, calling `progress(step, steps)` now and then.
+    pub fn run_reporting<S: Sink + ?Sized>(
+        &self,
+        request: &RunRequest,
+        sink: &mut S,
+        progress: &mut dyn FnMut(u64, u64),
+    ) -> Result<Stats, Failure> {
         let (slots, columns) = self.outputs(request.vars.as_deref())?;
         let (lowered, settings) = self.lower(request)?;
         let slots = slots
@@ -162,7 +172,8 @@ impl Session {
             .collect();
         let mut sim =
             Simulation::new(&lowered, &settings, slots, columns).map_err(Failure::Other)?;
-        sim.run(sink).map_err(|e| self.run_failure(e))?;
+        sim.run_reporting(sink, progress)
+            .map_err(|e| self.run_failure(e))?;
         Ok(sim.stats())
     }
 

@@ -2,12 +2,14 @@
 
 use clap::{Parser, Subcommand};
 use std::io::{self, Write};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use stockflow::compare::{Series, Tolerance};
 use stockflow::model::Method;
-use stockflow::output::{AtomicFile, CsvSink};
+use stockflow::output::plot::{Curves, PlotOptions};
+use stockflow::output::{AtomicFile, CsvSink, Sink, Table};
 use stockflow::sim::SettingsOverride;
+use stockflow::sim::Stats;
 use stockflow::{Failed, Failure, RunRequest, Session};
 
 #[derive(Parser)]
@@ -42,6 +44,19 @@ enum Command {
         #[command(flatten)]
         tolerance: ToleranceArgs,
     },
+    /// Plot a CSV output (ours or another tool's) into an SVG or PNG file.
+    Plot {
+        /// The CSV (or TSV) file, with a time column first
+        result: PathBuf,
+        /// The figure: FILE.svg or FILE.png
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Comma-separated variables to draw (default: every column)
+        #[arg(long, value_delimiter = ',', value_parser = trimmed)]
+        vars: Option<Vec<String>>,
+        #[command(flatten)]
+        figure: FigureArgs,
+    },
     /// Compare two CSV outputs (ours or another tool's) variable by variable.
     Compare {
         expected: PathBuf,
@@ -52,6 +67,44 @@ enum Command {
         #[command(flatten)]
         tolerance: ToleranceArgs,
     },
+}
+
+#[derive(clap::Args)]
+struct FigureArgs {
+    /// All variables in one panel with a legend, instead of one panel each
+    #[arg(long)]
+    overlay: bool,
+    /// The figure's size in pixels, WIDTHxHEIGHT (default: 1000 wide, 220 per panel)
+    #[arg(long, value_parser = parse_size)]
+    size: Option<(u32, u32)>,
+}
+
+impl FigureArgs {
+    fn options(&self, title: String, panels: usize) -> PlotOptions {
+        let (width, height) = self
+            .size
+            .unwrap_or_else(|| stockflow::output::plot::default_size(panels, self.overlay));
+        PlotOptions {
+            title,
+            overlay: self.overlay,
+            width,
+            height,
+        }
+    }
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .ok_or("expected WIDTHxHEIGHT, e.g. 1000x600")?;
+    let dimension = |d: &str| {
+        d.trim()
+            .parse::<u32>()
+            .ok()
+            .filter(|&d| (16..=20_000).contains(&d))
+            .ok_or(format!("`{d}` is not a size from 16 to 20000 pixels"))
+    };
+    Ok((dimension(w)?, dimension(h)?))
 }
 
 #[derive(clap::Args)]
@@ -150,6 +203,11 @@ struct RunArgs {
     /// Print the work the run took on stderr: steps, rejected steps, rate evaluations, time
     #[arg(long)]
     stats: bool,
+    /// Draw the run into FILE.svg or FILE.png (CSV then goes only to -o, if given)
+    #[arg(long)]
+    plot: Option<PathBuf>,
+    #[command(flatten)]
+    figure: FigureArgs,
     #[command(flatten)]
     settings: SettingsArgs,
 }
@@ -192,6 +250,12 @@ fn main() -> ExitCode {
                 bless,
                 tolerance,
             } => test(paths, bless, tolerance.tolerance()),
+            Command::Plot {
+                result,
+                output,
+                vars,
+                figure,
+            } => plot_csv(&result, &output, vars, &figure),
             Command::Compare {
                 expected,
                 actual,
@@ -401,11 +465,23 @@ fn run(args: RunArgs) -> Outcome {
     let fail = |f: Failure| Failed::new(session.source.clone(), f);
     let io_fail = |e: io::Error| fail(Failure::Output(e));
     let started = std::time::Instant::now();
+    if let Some(figure) = &args.plot {
+        let stats = plot_run(
+            &session,
+            &request,
+            figure,
+            args.output.as_deref(),
+            &args.figure,
+        )?;
+        return report_stats(args.stats, &session, &request, stats, started);
+    }
     let stats = match &args.output {
         Some(path) => {
             let file = AtomicFile::create(path).map_err(io_fail)?;
             let mut sink = CsvSink::new(file.writer().map_err(io_fail)?);
-            let stats = session.run(&request, &mut sink).map_err(fail)?;
+            let stats = session
+                .run_reporting(&request, &mut sink, &mut progress_bar())
+                .map_err(fail)?;
             sink.into_inner()
                 .and_then(|mut w| w.flush())
                 .map_err(io_fail)?;
@@ -415,15 +491,56 @@ fn run(args: RunArgs) -> Outcome {
         None => {
             let stdout = io::stdout().lock();
             let mut sink = CsvSink::new(stdout);
-            match session.run(&request, &mut sink) {
+            match session.run_reporting(&request, &mut sink, &mut progress_bar()) {
                 // A closed pipe (`| head`) is the reader's choice, not an error.
                 Err(Failure::Output(e)) if e.kind() == io::ErrorKind::BrokenPipe => return Ok(()),
                 other => other.map_err(fail)?,
             }
         }
     };
-    if args.stats {
-        let method = session.settings(&request).map_or("?", |s| s.method.name());
+    report_stats(args.stats, &session, &request, stats, started)
+}
+
+/// A progress bar on stderr for runs that take over a second, when stderr is a terminal.
+fn progress_bar() -> impl FnMut(u64, u64) {
+    use std::io::IsTerminal;
+    let terminal = io::stderr().is_terminal();
+    let started = std::time::Instant::now();
+    let mut bar: Option<indicatif::ProgressBar> = None;
+    move |step, steps| {
+        if !terminal {
+            return;
+        }
+        if step >= steps {
+            if let Some(bar) = bar.take() {
+                bar.finish_and_clear();
+            }
+            return;
+        }
+        if bar.is_none() && started.elapsed().as_secs_f64() > 1.0 {
+            let shown = indicatif::ProgressBar::new(steps);
+            if let Ok(style) = indicatif::ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:40}] {percent}% of {len} steps, {eta} left",
+            ) {
+                shown.set_style(style.progress_chars("=> "));
+            }
+            bar = Some(shown);
+        }
+        if let Some(bar) = &bar {
+            bar.set_position(step);
+        }
+    }
+}
+
+fn report_stats(
+    wanted: bool,
+    session: &Session,
+    request: &RunRequest,
+    stats: Stats,
+    started: std::time::Instant,
+) -> Outcome {
+    if wanted {
+        let method = session.settings(request).map_or("?", |s| s.method.name());
         eprintln!(
             "stats: method {method}, {} steps, {} rejected, {} rate evaluations, {:.3} s",
             stats.steps,
@@ -433,4 +550,90 @@ fn run(args: RunArgs) -> Outcome {
         );
     }
     Ok(())
+}
+
+/// Runs into memory, writes the CSV if asked, and draws the figure.
+fn plot_run(
+    session: &Session,
+    request: &RunRequest,
+    figure: &Path,
+    csv: Option<&Path>,
+    args: &FigureArgs,
+) -> Result<Stats, Box<Failed>> {
+    let fail = |f: Failure| Failed::new(session.source.clone(), f);
+    let mut table = Table::default();
+    let stats = session
+        .run_reporting(request, &mut table, &mut progress_bar())
+        .map_err(fail)?;
+    if let Some(path) = csv {
+        write_table(&table, path).map_err(|e| fail(Failure::Output(e)))?;
+    }
+    let title = title_of(&session.source.path);
+    let curves = Curves {
+        times: &table.times,
+        names: table.columns.iter().map(String::as_str).collect(),
+        values: (0..table.columns.len())
+            .map(|k| table.rows.iter().map(|r| r[k]).collect())
+            .collect(),
+    };
+    draw(&curves, figure, &args.options(title, table.columns.len()))?;
+    Ok(stats)
+}
+
+fn title_of(path: &str) -> String {
+    Path::new(path)
+        .file_stem()
+        .map_or_else(|| path.to_string(), |s| s.to_string_lossy().into_owned())
+}
+
+fn write_table(table: &Table, path: &Path) -> io::Result<()> {
+    let file = AtomicFile::create(path)?;
+    let mut sink = CsvSink::new(file.writer()?);
+    sink.begin(&table.columns)?;
+    for (t, row) in table.times.iter().zip(&table.rows) {
+        sink.row(*t, row)?;
+    }
+    sink.finish()?;
+    sink.into_inner()?.flush()?;
+    file.commit()
+}
+
+/// Draws into a temporary file beside `path` and moves it into place.
+fn draw(curves: &Curves, path: &Path, options: &PlotOptions) -> Result<(), Box<Failed>> {
+    let file = AtomicFile::create(path)
+        .map_err(|e| plain(format!("cannot write {}: {e}", path.display())))?;
+    // plotters picks the backend from the extension, so the temporary file keeps it.
+    let temp = file
+        .temp_path()
+        .with_extension(path.extension().unwrap_or_default());
+    stockflow::output::plot::plot(curves, &temp, options).map_err(plain)?;
+    std::fs::rename(&temp, file.temp_path()).map_err(|e| plain(e.to_string()))?;
+    file.commit()
+        .map_err(|e| plain(format!("cannot write {}: {e}", path.display())))
+}
+
+fn plot_csv(result: &Path, output: &Path, vars: Option<Vec<String>>, args: &FigureArgs) -> Outcome {
+    let text = std::fs::read_to_string(result)
+        .map_err(|e| plain(format!("cannot read {}: {e}", result.display())))?;
+    let series = Series::parse(&text).map_err(|e| plain(format!("{}: {e}", result.display())))?;
+    let names: Vec<&str> = match &vars {
+        Some(vars) => vars.iter().map(String::as_str).collect(),
+        None => series.columns.iter().map(String::as_str).collect(),
+    };
+    let mut values = Vec::new();
+    for name in &names {
+        let k = series
+            .columns
+            .iter()
+            .position(|c| c.eq_ignore_ascii_case(name))
+            .ok_or_else(|| plain(format!("{} has no column `{name}`", result.display())))?;
+        values.push(series.rows.iter().map(|r| r[k]).collect());
+    }
+    let curves = Curves {
+        times: &series.times,
+        names,
+        values,
+    };
+    let title = title_of(&result.to_string_lossy());
+    draw(&curves, output, &args.options(title, curves.names.len()))
 }

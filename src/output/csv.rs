@@ -95,6 +95,11 @@ impl AtomicFile {
         Ok(AtomicFile { path, temp })
     }
 
+    /// Where the file is being written until `commit`, for writers that want a path.
+    pub fn temp_path(&self) -> &Path {
+        self.temp.path()
+    }
+
     pub fn writer(&self) -> io::Result<BufWriter<File>> {
         Ok(BufWriter::with_capacity(1 << 16, self.temp.reopen()?))
     }

@@ -2,6 +2,7 @@
 
 pub mod analysis;
 pub mod csv;
+pub mod plot;
 pub mod table;
 
 pub use self::csv::{AtomicFile, CsvSink};

@@ -60,6 +60,9 @@ impl From<io::Error> for RunError {
     }
 }
 
+/// Progress is reported when the step number's low 16 bits are zero.
+const PROGRESS_MASK: u64 = (1 << 16) - 1;
+
 /// Which of the programs to run.
 #[derive(Clone, Copy)]
 pub(super) enum Ops {
@@ -171,6 +174,15 @@ impl<'p> Simulation<'p> {
 
     /// Runs from the start time to the stop time, sending every saved row to `sink`.
     pub fn run<S: Sink + ?Sized>(&mut self, sink: &mut S) -> Result<(), RunError> {
+        self.run_reporting(sink, &mut |_, _| {})
+    }
+
+    /// As `run`, telling `progress(step, steps)` every 65536 steps (a branch per step).
+    pub fn run_reporting<S: Sink + ?Sized>(
+        &mut self,
+        sink: &mut S,
+        progress: &mut dyn FnMut(u64, u64),
+    ) -> Result<(), RunError> {
         self.initialize()?;
         sink.begin(&self.columns)?;
         let grid = self.grid;
@@ -183,8 +195,12 @@ impl<'p> Simulation<'p> {
             if n == grid.steps {
                 break;
             }
+            if n & PROGRESS_MASK == 0 {
+                progress(n, grid.steps);
+            }
             self.advance(n)?;
         }
+        progress(grid.steps, grid.steps);
         sink.finish()?;
         Ok(())
     }

@@ -240,3 +240,98 @@ fn the_implicit_method_needs_no_stability_warning() {
     assert_eq!(out.status.code(), Some(0));
     assert!(!stderr(&out).contains("stability"), "{}", stderr(&out));
 }
+
+/// Width and height from a PNG's IHDR chunk.
+fn png_size(bytes: &[u8]) -> (u32, u32) {
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "not a PNG");
+    assert_eq!(&bytes[12..16], b"IHDR");
+    let word = |at: usize| u32::from_be_bytes(bytes[at..at + 4].try_into().unwrap());
+    (word(16), word(20))
+}
+
+#[test]
+fn run_draws_svg_and_png_figures_of_the_requested_size() {
+    let dir = tempfile::tempdir().unwrap();
+    let svg = dir.path().join("ship.svg");
+    let out = stockflow(&[
+        "run",
+        SHIP,
+        "--vars",
+        "PSI,ALFA12",
+        "--plot",
+        svg.to_str().unwrap(),
+        "--size",
+        "640x480",
+    ]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    assert!(
+        stdout(&out).is_empty(),
+        "with --plot and no -o there is no CSV"
+    );
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(
+        text.starts_with("<svg")
+            && text.contains("width=\"640\"")
+            && text.contains("height=\"480\"")
+    );
+    assert!(
+        text.contains("ship_autopilot")
+            && text.contains("PSI")
+            && text.trim_end().ends_with("</svg>")
+    );
+    let png = dir.path().join("ship.png");
+    let csv = dir.path().join("ship.csv");
+    let out = stockflow(&[
+        "run",
+        SHIP,
+        "--plot",
+        png.to_str().unwrap(),
+        "-o",
+        csv.to_str().unwrap(),
+        "--vars",
+        "PSI",
+    ]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    assert_eq!(png_size(&std::fs::read(&png).unwrap()), (1000, 400));
+    assert!(
+        std::fs::read_to_string(&csv)
+            .unwrap()
+            .starts_with("time,PSI\n")
+    );
+    let names: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(names.len(), 3, "temporary files left behind: {names:?}");
+}
+
+#[test]
+fn plot_draws_an_existing_csv() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("overlay.png");
+    let out = stockflow(&[
+        "plot",
+        "models/predator_prey.golden.csv",
+        "-o",
+        png.to_str().unwrap(),
+        "--overlay",
+        "--vars",
+        "HARES,LYNXES",
+        "--size",
+        "800x300",
+    ]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    assert_eq!(png_size(&std::fs::read(&png).unwrap()), (800, 300));
+    let out = stockflow(&[
+        "plot",
+        "models/predator_prey.golden.csv",
+        "-o",
+        "figure.pdf",
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        stderr(&out).contains("an .svg or a .png"),
+        "{}",
+        stderr(&out)
+    );
+}
