@@ -183,6 +183,15 @@ impl Session {
         request: &RunRequest,
         at: Option<f64>,
     ) -> Result<(Linearization, RunSettings), Failure> {
+        self.linearization(request, at, true)
+    }
+
+    fn linearization(
+        &self,
+        request: &RunRequest,
+        at: Option<f64>,
+        shares: bool,
+    ) -> Result<(Linearization, RunSettings), Failure> {
         let (lowered, settings) = self.lower(request)?;
         let count = lowered.layout.level_count;
         if count > MAX_ANALYSIS_LEVELS {
@@ -210,7 +219,7 @@ impl Session {
             .iter()
             .map(|&v| self.model.vars[v].name.clone())
             .collect();
-        let linear = analysis::linearize(&mut sim, names).map_err(|e| match e {
+        let linear = analysis::linearize(&mut sim, names, shares).map_err(|e| match e {
             LinearError::Run(e) => self.run_failure(e),
             LinearError::Unsupported(m) => Failure::Other(m),
         })?;
@@ -220,16 +229,18 @@ impl Session {
     /// A warning when the run's dt is outside its method's stability region for the model
     /// linearized at the start time; `Err` says why the check could not be made.
     pub fn stability_warning(&self, request: &RunRequest) -> Result<Option<String>, String> {
-        let (linear, settings) = match self.linearize(request, None) {
+        // An adaptive method keeps its own steps stable; an A-stable one needs no limit.
+        if let Ok(settings) = self.settings(request)
+            && (settings.method.adaptive() || settings.method.a_stable())
+        {
+            return Ok(None);
+        }
+        let (linear, settings) = match self.linearization(request, None, false) {
             Ok(result) => result,
             Err(Failure::Run(d)) => return Err(d.message.clone()),
             Err(Failure::Other(m) | Failure::Usage(m)) => return Err(m),
             Err(other) => return Err(format!("{other:?}")),
         };
-        if settings.method.adaptive() {
-            // Error control keeps an adaptive method's own steps inside its region.
-            return Ok(None);
-        }
         let report = analysis::stability(&linear, settings.method, settings.dt);
         Ok(match report.limit {
             Some((largest, mode)) if !report.stable() => Some(format!(

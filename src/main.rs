@@ -132,7 +132,7 @@ struct LinearizeArgs {
     /// The listing (*.lst)
     file: String,
     /// The time to linearize at, a step of the run (default: the start time)
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     at: Option<f64>,
     #[command(flatten)]
     settings: SettingsArgs,
@@ -144,26 +144,26 @@ struct LinearizeArgs {
 /// The run settings that every command that simulates accepts.
 #[derive(clap::Args)]
 struct SettingsArgs {
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     start: Option<f64>,
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     stop: Option<f64>,
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     dt: Option<f64>,
     /// euler, rk2 (Heun), rk4, rk45 (adaptive Dormand-Prince) or ros2 (implicit, for stiff models)
     #[arg(long, value_parser = parse_method)]
     method: Option<Method>,
     /// Time between saved rows (a multiple of dt)
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     save_every: Option<f64>,
     /// Seed for the noise functions (RANDOM, NORMAL) that give no seed of their own
     #[arg(long)]
     seed: Option<u64>,
     /// rk45's relative error tolerance per step (default 1e-6)
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     rtol: Option<f64>,
     /// rk45's absolute error tolerance per step (default 1e-9)
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     atol: Option<f64>,
     /// Override a const or a level's initial value: NAME=VALUE (repeatable)
     #[arg(long, value_parser = parse_assignment)]

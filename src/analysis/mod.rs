@@ -46,10 +46,25 @@ impl Mode {
     }
 }
 
-/// Linearizes at the simulation's current step (see `Simulation::run_to`).
-pub fn linearize(sim: &mut Simulation, names: Vec<String>) -> Result<Linearization, LinearError> {
+/// Linearizes at the simulation's current step (see `Simulation::run_to`); `shares` also
+/// finds each mode's eigenvector (inverse iteration per mode: the costly part on big models).
+pub fn linearize(
+    sim: &mut Simulation,
+    names: Vec<String>,
+    shares: bool,
+) -> Result<Linearization, LinearError> {
     let jacobian = sim.jacobian(true)?;
-    let modes = modes(&jacobian);
+    let modes = if shares {
+        modes(&jacobian)
+    } else {
+        eigenvalues(&jacobian)
+            .into_iter()
+            .map(|eigenvalue| Mode {
+                eigenvalue,
+                shares: Vec::new(),
+            })
+            .collect()
+    };
     Ok(Linearization {
         time: sim.time(),
         levels: names,
@@ -77,6 +92,21 @@ pub fn modes(jacobian: &DMatrix<f64>) -> Vec<Mode> {
             shares: shares(&eigenvector(jacobian, eigenvalue)),
         })
         .collect()
+}
+
+/// The eigenvalues, fastest first, each conjugate pair with the positive imaginary part first.
+fn eigenvalues(jacobian: &DMatrix<f64>) -> Vec<Complex<f64>> {
+    if jacobian.is_empty() {
+        return Vec::new();
+    }
+    let mut eigenvalues: Vec<Complex<f64>> = jacobian
+        .clone()
+        .complex_eigenvalues()
+        .iter()
+        .copied()
+        .collect();
+    eigenvalues.sort_by(|a, b| b.norm().total_cmp(&a.norm()).then(b.im.total_cmp(&a.im)));
+    eigenvalues
 }
 
 /// The eigenvector of `eigenvalue` by inverse iteration on `A - (λ + ε)I`.

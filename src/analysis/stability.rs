@@ -67,8 +67,10 @@ pub struct StabilityReport {
 }
 
 impl StabilityReport {
+    /// Whether the method is stable on every decaying mode at dt (an adaptive method picks
+    /// steps that are, so dt does not decide it).
     pub fn stable(&self) -> bool {
-        self.limit.is_none_or(|(largest, _)| self.dt <= largest)
+        self.method.adaptive() || self.limit.is_none_or(|(largest, _)| self.dt <= largest)
     }
 }
 

@@ -87,7 +87,7 @@ pub fn lower(
         }
         lowerer.fix(layout.var_slot[c], value);
     }
-    match lowerer.memories(fixed.dt) {
+    match lowerer.memories(fixed) {
         Ok(memory) => lowerer.memory = memory,
         Err(e) => errors.extend(e),
     }
@@ -327,7 +327,13 @@ impl Lowerer<'_> {
 
     /// Each hidden state's memory; DELAYPPL's length is its delay in steps, which must be
     /// constant and a whole number of steps.
-    fn memories(&mut self, dt: f64) -> Result<Vec<Memory>, Vec<Diagnostic>> {
+    fn memories(&mut self, fixed: Fixed) -> Result<Vec<Memory>, Vec<Diagnostic>> {
+        let dt = fixed.dt;
+        // A pipeline longer than the run only ever shows its initial value: a ring of one
+        // more than the run's steps behaves the same, and memory stays bounded by the run.
+        let run_steps = ((fixed.stop - fixed.start) / dt)
+            .round()
+            .clamp(0.0, u32::MAX as f64 - 2.0) as u32;
         let mut offset = 0;
         let mut out = Vec::new();
         let mut errors = Vec::new();
@@ -336,7 +342,10 @@ impl Lowerer<'_> {
                 Builtin::Derivn => (hidden.order, 0),
                 Builtin::Previous | Builtin::Initial => (1, 0),
                 Builtin::DelayPpl => match self.pipeline_steps(hidden, dt) {
-                    Ok(steps) => (steps + 1, steps),
+                    Ok(steps) => {
+                        let steps = steps.min(run_steps + 1);
+                        (steps + 1, steps)
+                    }
                     Err(e) => {
                         errors.push(e);
                         (0, 0)

@@ -155,15 +155,20 @@ impl Resolver<'_> {
         let owner = &self.decls[call.owner].name.text;
         let spelled = call.spelling.name;
         let base = format!("{owner}.{spelled}");
-        let earlier = self
-            .generated
-            .iter()
-            .filter(|v| v.name.starts_with(&base) && v.name.ends_with(".input"))
-            .count();
-        match earlier {
-            0 => base,
-            k => format!("{base}#{}", k + 1),
-        }
+        let taken = |name: &str| {
+            let input = format!("{name}.input");
+            self.generated.iter().any(|v| v.name == input)
+        };
+        (1..)
+            .map(|k| {
+                if k == 1 {
+                    base.clone()
+                } else {
+                    format!("{base}#{k}")
+                }
+            })
+            .find(|name| !taken(name))
+            .expect("some call number is free")
     }
 
     /// Adds a variable made by a builtin and returns its id.
@@ -197,19 +202,29 @@ impl Resolver<'_> {
 
     /// Delays, smoothing and TREND: hidden levels that every integrator advances.
     fn stock(&mut self, call: &Call) -> Expr {
-        let base = self.base_name(call);
+        // Arguments first: a delay inside them (SMOOTH(SMOOTH(X, 1), 1)) takes its names
+        // before this one picks the next free name.
         let input = self.expr(&call.args[0], call.owner);
-        let input = Expr::Var(self.generate(call, &base, "input", VarKind::Aux, input, None));
         let time = self.expr(&call.args[1], call.owner);
-        let time = Expr::Var(self.generate(call, &base, "delay", VarKind::Aux, time, None));
-        if call.spelling.function == Builtin::Trend {
-            return self.trend(call, &base, input, time);
-        }
-        let order = self.whole(&call.args[2], "the order of a delay", MAX_ORDER);
-        let init = match call.args.get(3) {
-            Some(init) => self.expr(init, call.owner),
-            None => input.clone(),
+        let trend = call.spelling.function == Builtin::Trend;
+        let order = if trend {
+            0
+        } else {
+            self.whole(&call.args[2], "the order of a delay", MAX_ORDER)
         };
+        let init_arg = if trend {
+            call.args.get(2)
+        } else {
+            call.args.get(3)
+        };
+        let init = init_arg.map(|a| self.expr(a, call.owner));
+        let base = self.base_name(call);
+        let input = Expr::Var(self.generate(call, &base, "input", VarKind::Aux, input, None));
+        let time = Expr::Var(self.generate(call, &base, "delay", VarKind::Aux, time, None));
+        if trend {
+            return self.trend(call, &base, input, time, init);
+        }
+        let init = init.unwrap_or_else(|| input.clone());
         let stage_time = div(time, Expr::Number(f64::from(order)));
         let material = call.spelling.function == Builtin::DelayMtr;
         let mut upstream = input;
@@ -241,11 +256,15 @@ impl Resolver<'_> {
 
     /// TREND(input, time, initial trend): a smoothed average and the fractional change rate
     /// `(input - average) / (time * |average|)`, 0 where the average is 0.
-    fn trend(&mut self, call: &Call, base: &str, input: Expr, time: Expr) -> Expr {
-        let initial_trend = match call.args.get(2) {
-            Some(t) => self.expr(t, call.owner),
-            None => Expr::Number(0.0),
-        };
+    fn trend(
+        &mut self,
+        call: &Call,
+        base: &str,
+        input: Expr,
+        time: Expr,
+        initial_trend: Option<Expr>,
+    ) -> Expr {
+        let initial_trend = initial_trend.unwrap_or(Expr::Number(0.0));
         let average = Expr::Var(self.next_generated());
         let init = div(
             input.clone(),

@@ -1,6 +1,7 @@
 //! Linear analysis for people and programs: a table, CSV or JSON.
 
 use crate::analysis::{Linearization, Mode, StabilityReport};
+use crate::model::Method;
 use nalgebra::Complex;
 use std::fmt::Write;
 
@@ -111,6 +112,32 @@ fn verdict(report: &StabilityReport) -> String {
         }
     }
     let method = report.method.name();
+    let undamped: Vec<&Complex<f64>> = report.neutral.iter().filter(|z| z.im > 0.0).collect();
+    if !undamped.is_empty() && matches!(report.method, Method::Euler | Method::Rk2) {
+        let _ = writeln!(
+            out,
+            "{method} amplifies the undamped oscillation(s) {} a little at every step, at any dt: their amplitude drifts upward.",
+            undamped
+                .iter()
+                .map(|z| eigenvalue(**z))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    if report.method == Method::Ros2
+        && let Some(z) = report
+            .growing
+            .iter()
+            .find(|z| (**z * report.dt).norm() > 0.3)
+    {
+        let _ = writeln!(
+            out,
+            "ros2 with dt = {} misjudges the growing mode {} (dt·|λ| > 0.3; it breaks down near 0.59): take dt below {}.",
+            report.dt,
+            eigenvalue(*z),
+            significant(0.3 / z.norm())
+        );
+    }
     if report.method.adaptive() {
         if let Some((largest, mode)) = report.limit {
             let _ = writeln!(

@@ -100,15 +100,17 @@ impl Simulation<'_> {
     fn integrate_to(&mut self, from: f64, to: f64, fresh: bool) -> Result<f64, RunError> {
         let mut at = from;
         if fresh {
-            self.stage_at(at.next_up(), &[], 0)?;
+            self.stage_at(just_after(at), &[], 0)?;
         }
         let span = to - from;
+        // The last stage that was not finite: reported if the step cannot shrink past it.
+        let mut blocked: Option<RunError> = None;
         while at < to {
             let remaining = to - at;
             let h = self.control.step.min(remaining);
             let last = h >= remaining * (1.0 - 1e-12);
             match self.try_step(at, if last { remaining } else { h })? {
-                Some(error) if error <= 1.0 => {
+                Ok(error) if error <= 1.0 => {
                     self.control.accepted += 1;
                     at = if last { to } else { at + h };
                     // First same as last: the rates at the new point are stage 7's.
@@ -118,11 +120,14 @@ impl Simulation<'_> {
                 outcome => {
                     self.control.rejected += 1;
                     let shrunk = match outcome {
-                        Some(error) => shrunk(h, error),
-                        None => h * SHRINK,
+                        Ok(error) => shrunk(h, error),
+                        Err(bad) => {
+                            blocked = Some(bad);
+                            h * SHRINK
+                        }
                     };
                     if shrunk < 1e-12 * span.max(f64::MIN_POSITIVE) {
-                        return Err(RunError::StepTooSmall { time: at });
+                        return Err(blocked.unwrap_or(RunError::StepTooSmall { time: at }));
                     }
                     self.control.step = shrunk;
                     self.restore_start(at)?;
@@ -132,9 +137,9 @@ impl Simulation<'_> {
         Ok(to)
     }
 
-    /// One Dormand-Prince step of `h` from `at`: the error norm, or `None` when a stage was
-    /// not finite (the step is then too large). On acceptance the levels hold the new values.
-    fn try_step(&mut self, at: f64, h: f64) -> Result<Option<f64>, RunError> {
+    /// One Dormand-Prince step of `h` from `at`: the error norm, or the error of a stage that
+    /// was not finite (the step may be too large). The levels then hold the new values.
+    fn try_step(&mut self, at: f64, h: f64) -> Result<Result<f64, RunError>, RunError> {
         let first = self.program.first_level;
         let count = self.program.level_count;
         self.stages
@@ -147,7 +152,7 @@ impl Simulation<'_> {
             }
             match self.stage_at(at + C[stage] * h, &weights[..stage], stage) {
                 Ok(()) => {}
-                Err(RunError::NotFinite { .. }) => return Ok(None),
+                Err(bad @ RunError::NotFinite { .. }) => return Ok(Err(bad)),
                 Err(other) => return Err(other),
             }
         }
@@ -159,7 +164,7 @@ impl Simulation<'_> {
             let scale = self.control.atol + self.control.rtol * old.abs().max(new.abs());
             sum += (estimate / scale).powi(2);
         }
-        Ok(Some((sum / count.max(1) as f64).sqrt()))
+        Ok(Ok((sum / count.max(1) as f64).sqrt()))
     }
 
     /// Levels at `start + Σ w·k`, TIME at `time`, auxiliaries and rates into `k[into]`.
@@ -187,6 +192,13 @@ impl Simulation<'_> {
         self.values[TIME_SLOT as usize] = at;
         Ok(())
     }
+}
+
+/// A time just past `t`: far enough (16 units in the last place) that `TIME + dt/2 > t0`
+/// has flipped for a STEP whose break is `t`, whatever the rounding of `t0 - dt/2`.
+fn just_after(t: f64) -> f64 {
+    let ulp = t.abs().next_up() - t.abs();
+    t + 16.0 * ulp.max(f64::MIN_POSITIVE)
 }
 
 fn grown(h: f64, error: f64) -> f64 {

@@ -18,6 +18,9 @@ impl Simulation<'_> {
         let first = self.program.first_level;
         let levels = first..first + self.program.level_count;
         let count = levels.len();
+        if count == 0 {
+            return Ok(());
+        }
         self.stages
             .start
             .copy_from_slice(&self.values[levels.clone()]);

@@ -26,6 +26,9 @@ const DIFFERENCE_STEP: f64 = 6e-6;
 /// The step for differencing along the flow, relative to the scale of TIME.
 const FLOW_STEP: f64 = 6e-6;
 const MAX_ITERATIONS: usize = 50;
+/// DERIVN's values are accepted when they match what they imply to this (relative) error and
+/// Newton's method no longer improves them: the noise of the differences that compute them.
+const SETTLED: f64 = 1e-8;
 
 impl Simulation<'_> {
     /// The levels as they stand, in slot order.
@@ -48,19 +51,48 @@ impl Simulation<'_> {
         let mut jacobian = DMatrix::zeros(n, n);
         let (mut ahead, mut behind) = (vec![0.0; n], vec![0.0; n]);
         let mut moved = x.clone();
+        let mut here: Option<Vec<f64>> = None;
         for j in 0..n {
             let h = DIFFERENCE_STEP * x[j].abs().max(1.0);
             moved[j] = x[j] + h;
-            self.rates_for(&moved, &mut ahead, continuous)?;
+            let forward = self.rates_for(&moved, &mut ahead, continuous);
             moved[j] = x[j] - h;
-            self.rates_for(&moved, &mut behind, continuous)?;
+            let backward = self.rates_for(&moved, &mut behind, continuous);
             moved[j] = x[j];
-            let width = (x[j] + h) - (x[j] - h);
+            // Central differences; at the edge of the model's domain (SQRT(X) at X = 0) the
+            // side that stays inside it.
+            let width = match (forward, backward) {
+                (Ok(()), Ok(())) => (x[j] + h) - (x[j] - h),
+                (Ok(()), Err(_)) => {
+                    behind.copy_from_slice(self.rates_here(&x, &mut here, continuous)?);
+                    (x[j] + h) - x[j]
+                }
+                (Err(_), Ok(())) => {
+                    ahead.copy_from_slice(self.rates_here(&x, &mut here, continuous)?);
+                    x[j] - (x[j] - h)
+                }
+                (Err(e), Err(_)) => return Err(e),
+            };
             for i in 0..n {
                 jacobian[(i, j)] = (ahead[i] - behind[i]) / width;
             }
         }
         Ok(jacobian)
+    }
+
+    /// The rates at `x` itself, computed once.
+    fn rates_here<'a>(
+        &mut self,
+        x: &[f64],
+        here: &'a mut Option<Vec<f64>>,
+        continuous: bool,
+    ) -> Result<&'a [f64], LinearError> {
+        if here.is_none() {
+            let mut rates = vec![0.0; x.len()];
+            self.rates_for(x, &mut rates, continuous)?;
+            *here = Some(rates);
+        }
+        Ok(here.as_deref().expect("just filled"))
     }
 
     fn rates_for(
@@ -93,32 +125,80 @@ impl Simulation<'_> {
     fn rates_with_derivatives(&mut self, x: &[f64], out: &mut [f64]) -> Result<(), LinearError> {
         let derivatives = self.derivative_slots()?;
         let time = self.values[TIME_SLOT as usize];
-        let h = FLOW_STEP * time.abs().max(1.0);
-        let mut estimate = vec![0.0; derivatives.len()];
+        let m = derivatives.len();
+        // The DERIVN values D must equal the derivatives G(D) they imply (they may feed their
+        // own rates): Newton's method on G(D) - D, with G's Jacobian by differences.
+        let mut estimate = vec![0.0; m];
+        let mut previous = f64::INFINITY;
         for _ in 0..MAX_ITERATIONS {
-            self.frozen_rates(x, time, &derivatives, &estimate, out)?;
-            let flow = out.to_vec();
-            let mut next = Vec::with_capacity(derivatives.len());
-            let along =
-                |h: f64| -> Vec<f64> { x.iter().zip(&flow).map(|(x, f)| x + h * f).collect() };
-            let (ahead, behind) = (along(h), along(-h));
-            for &(_, op) in &derivatives {
-                let a = self.argument_at(&ahead, time + h, op, &derivatives, &estimate)?;
-                let b = self.argument_at(&behind, time - h, op, &derivatives, &estimate)?;
-                next.push((a - b) / (2.0 * h));
-            }
-            let settled = next
+            let implied = self.implied_derivatives(x, time, &derivatives, &estimate, out)?;
+            let residual: Vec<f64> = implied.iter().zip(&estimate).map(|(g, d)| g - d).collect();
+            let size = residual
                 .iter()
-                .zip(&estimate)
-                .all(|(a, b)| (a - b).abs() <= 1e-12 * (1.0 + a.abs()));
-            estimate = next;
-            if settled {
+                .zip(&implied)
+                .map(|(r, g)| r.abs() / (1.0 + g.abs()))
+                .fold(0.0, f64::max);
+            // Newton converges in one step on linear feedback; it stops when the residual
+            // reaches the noise of the differences (it no longer halves).
+            if size <= 1e-14 || (size > 0.5 * previous && size <= SETTLED) {
                 return self.frozen_rates(x, time, &derivatives, &estimate, out);
+            }
+            previous = size;
+            let mut newton = DMatrix::<f64>::zeros(m, m);
+            for j in 0..m {
+                let step = 1e-6 * estimate[j].abs().max(1.0);
+                let mut moved = estimate.clone();
+                moved[j] += step;
+                let shifted = self.implied_derivatives(x, time, &derivatives, &moved, out)?;
+                for i in 0..m {
+                    newton[(i, j)] = (shifted[i] - implied[i]) / step - f64::from(u8::from(i == j));
+                }
+            }
+            let lu = newton.lu();
+            let pivots = lu.u().diagonal();
+            if pivots.iter().any(|p| p.abs() < 1e-6) {
+                return Err(LinearError::Unsupported(
+                    "DERIVN determines itself (as in dx/dt = dx/dt - x): the linearization is undefined".into(),
+                ));
+            }
+            let correction = lu
+                .solve(&nalgebra::DVector::from_iterator(
+                    m,
+                    residual.iter().map(|r| -r),
+                ))
+                .ok_or_else(|| {
+                    LinearError::Unsupported("DERIVN's linear system is singular".into())
+                })?;
+            for (d, c) in estimate.iter_mut().zip(correction.iter()) {
+                *d += c;
             }
         }
         Err(LinearError::Unsupported(
             "DERIVN feeds back on itself without settling; the linearization is undefined".into(),
         ))
+    }
+
+    /// The derivatives along the flow of each DERIVN's argument, when the DERIVNs are `values`.
+    fn implied_derivatives(
+        &mut self,
+        x: &[f64],
+        time: f64,
+        derivatives: &[(usize, usize)],
+        values: &[f64],
+        out: &mut [f64],
+    ) -> Result<Vec<f64>, LinearError> {
+        let h = FLOW_STEP * time.abs().max(1.0);
+        self.frozen_rates(x, time, derivatives, values, out)?;
+        let flow = out.to_vec();
+        let along = |h: f64| -> Vec<f64> { x.iter().zip(&flow).map(|(x, f)| x + h * f).collect() };
+        let (ahead, behind) = (along(h), along(-h));
+        let mut implied = Vec::with_capacity(derivatives.len());
+        for &(_, op) in derivatives {
+            let a = self.argument_at(&ahead, time + h, op, derivatives, values)?;
+            let b = self.argument_at(&behind, time - h, op, derivatives, values)?;
+            implied.push((a - b) / (2.0 * h));
+        }
+        Ok(implied)
     }
 
     /// Each DERIVN's slot and position in the step program.

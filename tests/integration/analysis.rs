@@ -163,3 +163,51 @@ fn higher_order_derivn_is_refused_by_the_analysis() {
         "{shown}"
     );
 }
+
+#[test]
+fn derivn_feedback_is_solved_not_iterated() {
+    // X' = -X + K*DERIVN(X, 1), DERIVN taken as X': X' = -X/(1 - K).
+    for (k, expected) in [(0.5, -2.0), (-3.0, -0.25), (2.0, 1.0)] {
+        let text = format!(
+            "settings stop = 1, dt = 0.1\ninit X = 1\nflow X = +dt*(-X + {k}*DERIVN(X, 1))"
+        );
+        let (linear, _) = session(&text)
+            .linearize(&RunRequest::default(), None)
+            .unwrap();
+        let z = linear.modes[0].eigenvalue;
+        assert!(
+            (z.re - expected).abs() < 1e-5 * expected.abs(),
+            "K = {k}: {z}"
+        );
+    }
+    let text = "settings stop = 1, dt = 0.1\ninit X = 1\nflow X = +dt*(-X + DERIVN(X, 1))";
+    let failure = session(text)
+        .linearize(&RunRequest::default(), None)
+        .unwrap_err();
+    assert!(
+        failure
+            .render(&session(text).source)
+            .contains("determines itself")
+    );
+}
+
+#[test]
+fn differences_stay_inside_the_domain() {
+    let text = "settings stop = 2, dt = 0.5\ninit X = 0\nflow X = +dt*SQRT(X) + dt*1";
+    let (linear, _) = session(text)
+        .linearize(&RunRequest::default(), None)
+        .unwrap();
+    assert!(linear.modes[0].eigenvalue.re > 0.0);
+    assert!(
+        session(text)
+            .stability_warning(&RunRequest::default())
+            .is_ok()
+    );
+}
+
+#[test]
+fn adaptive_methods_are_never_reported_unstable_by_dt() {
+    let (linear, _) = ship().linearize(&RunRequest::default(), None).unwrap();
+    assert!(analysis::stability(&linear, Method::Rk45, 0.5).stable());
+    assert!(analysis::stability(&linear, Method::Ros2, 0.5).stable());
+}

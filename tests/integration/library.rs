@@ -334,3 +334,70 @@ fn hidden_levels_can_be_printed_and_are_not_default_columns() {
         vec!["S.SMOOTH3.1", "S.SMOOTH3.3"]
     );
 }
+
+#[test]
+fn nested_calls_of_one_function_get_their_own_names() {
+    let text = "settings stop = 2, dt = 0.5\naux Y = SMOOTH(SMOOTH(TIME, 1), 1)\naux Q = SMOOTH3(TIME, 2) + SMOOTH(TIME, 1)";
+    let s = session(text);
+    let names: Vec<&str> = s
+        .model
+        .levels()
+        .map(|v| s.model.vars[v].name.as_str())
+        .collect();
+    assert_eq!(
+        names,
+        vec![
+            "Y.SMOOTH.1",
+            "Y.SMOOTH#2.1",
+            "Q.SMOOTH3.1",
+            "Q.SMOOTH3.2",
+            "Q.SMOOTH3.3",
+            "Q.SMOOTH.1"
+        ]
+    );
+}
+
+#[test]
+fn a_pipeline_longer_than_the_run_costs_only_the_run() {
+    let s = session("settings stop = 1, dt = 0.1\naux A = DELAYPPL(TIME, 1e7, 5)");
+    let (lowered, _) = s.lower(&RunRequest::default()).unwrap();
+    assert!(lowered.history_len <= 20, "{}", lowered.history_len);
+    assert_eq!(
+        column(
+            &run_with(
+                "settings stop = 1, dt = 0.1\naux A = DELAYPPL(TIME, 1e7, 5)",
+                &RunRequest::default()
+            ),
+            "A"
+        ),
+        vec![5.0; 11]
+    );
+}
+
+#[test]
+fn rk45_restarts_after_a_step_whatever_the_rounding() {
+    for t0 in [2.003, 1.063, 0.553, 2.503, 1.777] {
+        let text = format!(
+            "settings stop = 3, dt = 0.1, method = rk45\ninit X = 0\nflow X = +dt*STEP(1, {t0})"
+        );
+        let x = column(&run(&text), "X");
+        // Under rk45 the STEP's half-step rule switches it at the time t0 - dt/2 itself.
+        let expected = 3.0 - (t0 - 0.05);
+        assert!(
+            (x[x.len() - 1] - expected).abs() < 1e-9,
+            "t0 = {t0}: {}",
+            x[x.len() - 1]
+        );
+    }
+}
+
+#[test]
+fn ros2_and_rk45_run_models_without_levels() {
+    for method in [Method::Ros2, Method::Rk45] {
+        let table = run_with(
+            "settings stop = 2, dt = 0.5\naux A = TIME*2",
+            &with_method(method),
+        );
+        assert_eq!(column(&table, "A"), vec![0.0, 1.0, 2.0, 3.0, 4.0]);
+    }
+}
