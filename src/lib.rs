@@ -12,6 +12,7 @@ pub mod eval;
 pub mod model;
 pub mod output;
 pub mod regress;
+pub mod repl;
 pub mod report;
 pub mod sim;
 pub mod syntax;
@@ -154,15 +155,15 @@ impl Session {
         request: &RunRequest,
         sink: &mut S,
     ) -> Result<Stats, Failure> {
-        self.run_reporting(request, sink, &mut |_, _| {})
+        self.run_reporting(request, sink, &mut |_, _| true)
     }
 
-    /// As `run`, calling `progress(step, steps)` now and then.
+    /// As `run`, calling `progress(step, steps)` now and then; it returns false to cancel.
     pub fn run_reporting<S: Sink + ?Sized>(
         &self,
         request: &RunRequest,
         sink: &mut S,
-        progress: &mut dyn FnMut(u64, u64),
+        progress: &mut dyn FnMut(u64, u64) -> bool,
     ) -> Result<Stats, Failure> {
         let (slots, columns) = self.outputs(request.vars.as_deref())?;
         let (lowered, settings) = self.lower(request)?;
@@ -276,26 +277,29 @@ impl Session {
 
     fn overrides(&self, set: &[(String, f64)]) -> Result<Vec<(VarId, f64)>, Failure> {
         set.iter()
-            .map(|(name, value)| {
-                let v = self.var(name)?;
-                let var = &self.model.vars[v];
-                if let Some((owner, function)) = var.origin {
-                    return Err(Failure::Usage(format!(
-                        "`{}` is a hidden state of {} in `{}`: set its initial value with the call's own argument",
-                        var.name,
-                        function.name(),
-                        self.model.vars[owner].name
-                    )));
-                }
-                if var.kind == VarKind::Aux {
-                    return Err(Failure::Usage(format!(
-                        "`{}` is an auxiliary, computed by its equation: only constants and levels' initial values can be set",
-                        var.name
-                    )));
-                }
-                Ok((v, *value))
-            })
+            .map(|(name, value)| Ok((self.settable(name)?, *value)))
             .collect()
+    }
+
+    /// The variable `--set NAME=...` would override: a const or a level's initial value.
+    pub fn settable(&self, name: &str) -> Result<VarId, Failure> {
+        let v = self.var(name)?;
+        let var = &self.model.vars[v];
+        if let Some((owner, function)) = var.origin {
+            return Err(Failure::Usage(format!(
+                "`{}` is a hidden state of {} in `{}`: set its initial value with the call's own argument",
+                var.name,
+                function.name(),
+                self.model.vars[owner].name
+            )));
+        }
+        if var.kind == VarKind::Aux {
+            return Err(Failure::Usage(format!(
+                "`{}` is an auxiliary, computed by its equation: only constants and levels' initial values can be set",
+                var.name
+            )));
+        }
+        Ok(v)
     }
 
     fn outputs(&self, vars: Option<&[String]>) -> Result<(Vec<VarId>, Vec<String>), Failure> {
@@ -320,6 +324,9 @@ impl Session {
     fn run_failure(&self, e: RunError) -> Failure {
         match e {
             RunError::Output(e) => Failure::Output(e),
+            RunError::Cancelled { time } => {
+                Failure::Other(format!("run cancelled at TIME = {time}"))
+            }
             RunError::StepTooSmall { time } => Failure::Other(format!(
                 "run stopped: rk45 cannot meet its tolerance at TIME = {time} even with a tiny step; loosen --rtol/--atol or check the model there"
             )),

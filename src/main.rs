@@ -44,6 +44,11 @@ enum Command {
         #[command(flatten)]
         tolerance: ToleranceArgs,
     },
+    /// Explore a model interactively (also `stockflow MODEL.lst`); reads a script from a pipe.
+    Repl {
+        /// The listing (*.lst)
+        file: String,
+    },
     /// Plot a CSV output (ours or another tool's) into an SVG or PNG file.
     Plot {
         /// The CSV (or TSV) file, with a time column first
@@ -238,7 +243,12 @@ fn parse_assignment(s: &str) -> Result<(String, f64), String> {
 const STACK_BYTES: usize = 1 << 30;
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    // `stockflow MODEL.lst` alone starts the REPL.
+    let mut args: Vec<String> = std::env::args().collect();
+    if args.len() == 2 && args[1].ends_with(".lst") {
+        args.insert(1, "repl".into());
+    }
+    let cli = Cli::parse_from(args);
     let worker = std::thread::Builder::new()
         .stack_size(STACK_BYTES)
         .spawn(move || match cli.command {
@@ -250,6 +260,7 @@ fn main() -> ExitCode {
                 bless,
                 tolerance,
             } => test(paths, bless, tolerance.tolerance()),
+            Command::Repl { file } => repl(&file),
             Command::Plot {
                 result,
                 output,
@@ -357,6 +368,89 @@ fn linearize(args: LinearizeArgs) -> Outcome {
         _ => analysis::table(&linear, &report, &args.file),
     };
     print_stdout(&text);
+    Ok(())
+}
+
+static CANCEL: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+fn repl(file: &str) -> Outcome {
+    use std::io::{BufRead, IsTerminal};
+    use std::sync::atomic::Ordering;
+    use stockflow::repl::Repl;
+    let session = Session::open(file)?;
+    let mut repl = Repl::new(session);
+    let mut cancel = |_: u64, _: u64| !CANCEL.load(Ordering::Relaxed);
+    let mut failed = false;
+    if !(io::stdin().is_terminal() && io::stdout().is_terminal()) {
+        // A script: no prompts, every reply in order, a failure in the exit status.
+        for line in io::stdin().lock().lines() {
+            let line = line.map_err(|e| plain(format!("cannot read input: {e}")))?;
+            let reply = repl.handle(&line, &mut cancel);
+            print_stdout(&reply.output);
+            failed |= reply.failed;
+            if reply.quit {
+                break;
+            }
+        }
+        return if failed {
+            Err(plain("some commands failed".into()))
+        } else {
+            Ok(())
+        };
+    }
+    interactive(&mut repl, file)
+}
+
+fn history_file() -> Option<PathBuf> {
+    let dir = dirs::data_dir()?.join("stockflow");
+    std::fs::create_dir_all(&dir).ok()?;
+    Some(dir.join("repl_history"))
+}
+
+fn interactive(repl: &mut stockflow::repl::Repl, file: &str) -> Outcome {
+    use rustyline::error::ReadlineError;
+    use std::sync::atomic::Ordering;
+    use stockflow::repl::complete::ReplHelper;
+    // Ctrl-C while a run is going stops the run; at the prompt the editor handles it.
+    let _ = ctrlc::set_handler(|| CANCEL.store(true, Ordering::Relaxed));
+    let mut editor = rustyline::Editor::new()
+        .map_err(|e| plain(format!("cannot start the line editor: {e}")))?;
+    editor.set_helper(Some(ReplHelper::new(repl.names())));
+    let history = history_file();
+    if let Some(path) = &history {
+        let _ = editor.load_history(path);
+    }
+    println!("stockflow: {file}. `help` lists the commands, Ctrl-D leaves.");
+    let mut continuing = false;
+    loop {
+        let prompt = if continuing { "...> " } else { "stockflow> " };
+        match editor.readline(prompt) {
+            Ok(line) => {
+                let _ = editor.add_history_entry(line.as_str());
+                CANCEL.store(false, Ordering::Relaxed);
+                let mut cancel = |_: u64, _: u64| !CANCEL.load(Ordering::Relaxed);
+                let reply = repl.handle(&line, &mut cancel);
+                print!("{}", reply.output);
+                continuing = reply.needs_more;
+                if let Some(helper) = editor.helper_mut() {
+                    helper.names = repl.names();
+                }
+                if reply.quit {
+                    break;
+                }
+            }
+            Err(ReadlineError::Interrupted) => {
+                continuing = false;
+                repl.drop_pending();
+                println!("(Ctrl-C: line dropped; Ctrl-D or `quit` leaves)");
+            }
+            Err(ReadlineError::Eof) => break,
+            Err(e) => return Err(plain(format!("cannot read input: {e}"))),
+        }
+    }
+    if let Some(path) = &history {
+        let _ = editor.save_history(path);
+    }
     Ok(())
 }
 
@@ -502,20 +596,20 @@ fn run(args: RunArgs) -> Outcome {
 }
 
 /// A progress bar on stderr for runs that take over a second, when stderr is a terminal.
-fn progress_bar() -> impl FnMut(u64, u64) {
+fn progress_bar() -> impl FnMut(u64, u64) -> bool {
     use std::io::IsTerminal;
     let terminal = io::stderr().is_terminal();
     let started = std::time::Instant::now();
     let mut bar: Option<indicatif::ProgressBar> = None;
     move |step, steps| {
         if !terminal {
-            return;
+            return true;
         }
         if step >= steps {
             if let Some(bar) = bar.take() {
                 bar.finish_and_clear();
             }
-            return;
+            return true;
         }
         if bar.is_none() && started.elapsed().as_secs_f64() > 1.0 {
             let shown = indicatif::ProgressBar::new(steps);
@@ -529,6 +623,7 @@ fn progress_bar() -> impl FnMut(u64, u64) {
         if let Some(bar) = &bar {
             bar.set_position(step);
         }
+        true
     }
 }
 

@@ -31,6 +31,10 @@ pub enum RunError {
     StepTooSmall {
         time: f64,
     },
+    /// The caller asked the run to stop (Ctrl-C in the REPL).
+    Cancelled {
+        time: f64,
+    },
 }
 
 /// The work a run took, for `--stats`.
@@ -174,14 +178,15 @@ impl<'p> Simulation<'p> {
 
     /// Runs from the start time to the stop time, sending every saved row to `sink`.
     pub fn run<S: Sink + ?Sized>(&mut self, sink: &mut S) -> Result<(), RunError> {
-        self.run_reporting(sink, &mut |_, _| {})
+        self.run_reporting(sink, &mut |_, _| true)
     }
 
-    /// As `run`, telling `progress(step, steps)` every 65536 steps (a branch per step).
+    /// As `run`, telling `progress(step, steps)` every 65536 steps (a branch per step); the
+    /// run stops with `RunError::Cancelled` when it returns false.
     pub fn run_reporting<S: Sink + ?Sized>(
         &mut self,
         sink: &mut S,
-        progress: &mut dyn FnMut(u64, u64),
+        progress: &mut dyn FnMut(u64, u64) -> bool,
     ) -> Result<(), RunError> {
         self.initialize()?;
         sink.begin(&self.columns)?;
@@ -195,8 +200,8 @@ impl<'p> Simulation<'p> {
             if n == grid.steps {
                 break;
             }
-            if n & PROGRESS_MASK == 0 {
-                progress(n, grid.steps);
+            if n & PROGRESS_MASK == 0 && !progress(n, grid.steps) {
+                return Err(RunError::Cancelled { time: self.time() });
             }
             self.advance(n)?;
         }

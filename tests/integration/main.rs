@@ -11,6 +11,7 @@ mod gallery;
 mod golden;
 mod library;
 mod reference;
+mod repl;
 mod support;
 
 #[path = "../../benches/reference/ship.rs"]

@@ -1,0 +1,71 @@
+//! A plot for the terminal: one character per point on a grid, axes with the value range, a
+//! legend naming each series' mark.
+
+const MARKS: [char; 6] = ['*', '+', 'o', 'x', '#', '@'];
+
+/// Draws `series` against `times` in a `width` × `height` character grid.
+pub fn render(times: &[f64], series: &[(&str, Vec<f64>)], width: usize, height: usize) -> String {
+    let values = series
+        .iter()
+        .flat_map(|(_, v)| v.iter().copied())
+        .filter(|v| v.is_finite());
+    let (mut lo, mut hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
+        (l.min(v), h.max(v))
+    });
+    if !lo.is_finite() {
+        (lo, hi) = (0.0, 1.0);
+    }
+    if hi - lo <= 1e-12 * lo.abs().max(hi.abs()) {
+        let pad = lo.abs().max(1.0) * 0.1;
+        (lo, hi) = (lo - pad, hi + pad);
+    }
+    let (t0, t1) = (times[0], times[times.len() - 1]);
+    let mut grid = vec![vec![' '; width]; height];
+    for (k, (_, values)) in series.iter().enumerate() {
+        for (t, v) in times.iter().zip(values).filter(|(_, v)| v.is_finite()) {
+            let x = ((t - t0) / (t1 - t0) * (width - 1) as f64).round() as usize;
+            let y = ((v - lo) / (hi - lo) * (height - 1) as f64).round() as usize;
+            grid[height - 1 - y.min(height - 1)][x.min(width - 1)] = MARKS[k % MARKS.len()];
+        }
+    }
+    let label = |x: f64| crate::output::analysis::significant(x);
+    let margin = label(hi).len().max(label(lo).len());
+    let mut out = String::new();
+    for (row, cells) in grid.iter().enumerate() {
+        let tick = match row {
+            0 => label(hi),
+            r if r == height - 1 => label(lo),
+            _ => String::new(),
+        };
+        out += &format!("{tick:>margin$} │{}\n", cells.iter().collect::<String>());
+    }
+    out += &format!("{:>margin$} └{}\n", "", "─".repeat(width));
+    let (start, end) = (label(t0), label(t1));
+    out += &format!(
+        "{:>margin$}  {start}{end:>w$}   (time)\n",
+        "",
+        w = width - start.len()
+    );
+    let legend: Vec<String> = series
+        .iter()
+        .enumerate()
+        .map(|(k, (name, _))| format!("{} {name}", MARKS[k % MARKS.len()]))
+        .collect();
+    out += &format!("{:>margin$}  {}\n", "", legend.join("   "));
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_rising_line_goes_from_bottom_left_to_top_right() {
+        let times: Vec<f64> = (0..11).map(f64::from).collect();
+        let chart = render(&times, &[("X", times.clone())], 11, 5);
+        let lines: Vec<&str> = chart.lines().collect();
+        assert!(lines[0].starts_with("10 │") && lines[0].ends_with('*'));
+        assert!(lines[4].starts_with(" 0 │*"));
+        assert!(chart.contains("* X"));
+    }
+}

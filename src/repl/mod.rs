@@ -1,0 +1,747 @@
+//! The interactive session: commands over a model, kept apart from the terminal so that piped
+//! input, the line editor and the tests drive the same code.
+
+mod chart;
+pub mod complete;
+
+use crate::model::{Method, Ref, VarId, VarKind};
+use crate::output::analysis::significant;
+use crate::output::{AtomicFile, CsvSink, Sink, Table};
+use crate::report::Source;
+use crate::sim::SettingsOverride;
+use crate::syntax::ast::{EquationKind, Statement};
+use crate::syntax::parse::{parse_expr, parse_listing};
+use crate::{Failure, RunRequest, Session};
+use std::fmt::Write;
+use std::io;
+
+/// What a line of input produced.
+#[derive(Debug, Default, PartialEq)]
+pub struct Reply {
+    pub output: String,
+    /// The command failed (a script's exit status reports it).
+    pub failed: bool,
+    /// The line starts an equation that continues on the next line.
+    pub needs_more: bool,
+    pub quit: bool,
+}
+
+impl Reply {
+    fn ok(output: String) -> Reply {
+        Reply {
+            output,
+            ..Reply::default()
+        }
+    }
+
+    fn error(output: String) -> Reply {
+        Reply {
+            output,
+            failed: true,
+            ..Reply::default()
+        }
+    }
+}
+
+pub const COMMANDS: [&str; 22] = [
+    "run",
+    "set",
+    "unset",
+    "reset",
+    "overrides",
+    "show",
+    "vars",
+    "levels",
+    "auxes",
+    "consts",
+    "at",
+    "table",
+    "plot",
+    "save",
+    "reload",
+    "quit",
+    "help",
+    "init",
+    "flow",
+    "aux",
+    "const",
+    "settings",
+];
+
+const HELP: &str = "\
+run [stop=T dt=D method=M start=T save_every=T seed=N]   rerun with the current overrides
+set NAME = VALUE      override a const or a level's initial value
+unset NAME | reset | overrides   drop one override, drop all, list them
+show NAME             kind, equation, override, last value, inputs and users
+vars | levels | auxes | consts   listings with the last run's final values
+at TIME NAME...       values at a time (interpolated between saved rows)
+table NAME... [every=T]          the last run as a table
+plot NAME... [from=T to=T]       the last run as a terminal plot
+save FILE.csv [NAME...]          write the last run
+init/flow/aux/const ...          add or redefine an equation (may continue on more lines)
+= EXPR                evaluate an expression on the last run's final state
+reload                reread the file, keeping the overrides that still apply
+quit                  leave (also Ctrl-D)
+";
+
+pub struct Repl {
+    session: Session,
+    /// Overrides in the order set, by the name as typed.
+    overrides: Vec<(String, f64)>,
+    settings: SettingsOverride,
+    last: Option<Table>,
+    /// An equation being typed over several lines.
+    pending: String,
+}
+
+impl Repl {
+    pub fn new(session: Session) -> Repl {
+        Repl {
+            session,
+            overrides: Vec::new(),
+            settings: SettingsOverride::default(),
+            last: None,
+            pending: String::new(),
+        }
+    }
+
+    /// Forgets an equation typed halfway (Ctrl-C at the continuation prompt).
+    pub fn drop_pending(&mut self) {
+        self.pending.clear();
+    }
+
+    /// Every name a completion may offer: variables, functions and commands.
+    pub fn names(&self) -> Vec<String> {
+        let vars = self.session.model.vars.iter().map(|v| v.name.clone());
+        let functions = crate::builtins::Builtin::names().map(str::to_string);
+        vars.chain(functions).collect()
+    }
+
+    /// Handles one line of input; `progress` may cancel a run (Ctrl-C).
+    pub fn handle(&mut self, line: &str, progress: &mut dyn FnMut(u64, u64) -> bool) -> Reply {
+        if !self.pending.is_empty() {
+            return self.equation(line);
+        }
+        let line = line.trim();
+        let (command, rest) = line.split_once(char::is_whitespace).unwrap_or((line, ""));
+        let rest = rest.trim();
+        match command.to_ascii_lowercase().as_str() {
+            "" => Reply::default(),
+            "help" => Reply::ok(HELP.to_string()),
+            "quit" | "exit" => Reply {
+                quit: true,
+                ..Reply::default()
+            },
+            "run" => self.run(rest, progress),
+            "set" => self.set(rest),
+            "unset" => self.unset(rest),
+            "reset" => {
+                self.overrides.clear();
+                Reply::ok("all overrides dropped\n".into())
+            }
+            "overrides" => Reply::ok(self.list_overrides()),
+            "show" => self.show(rest),
+            "vars" => self.listing(None),
+            "levels" => self.listing(Some(VarKind::Level)),
+            "auxes" => self.listing(Some(VarKind::Aux)),
+            "consts" => self.listing(Some(VarKind::Const)),
+            "at" => self.at(rest),
+            "table" => self.table(rest),
+            "plot" => self.plot(rest),
+            "save" => self.save(rest),
+            "reload" => self.reload(),
+            "init" | "flow" | "aux" | "const" | "settings" => self.equation(line),
+            _ if line.starts_with('=') => self.evaluate(line[1..].trim()),
+            other => Reply::error(format!("unknown command `{other}`; `help` lists them\n")),
+        }
+    }
+
+    fn render(&self, failure: &Failure) -> String {
+        failure.render(&self.session.source)
+    }
+
+    fn request(&self) -> RunRequest {
+        let vars = self
+            .session
+            .model
+            .listed()
+            .map(|v| self.session.model.vars[v].name.clone())
+            .collect();
+        RunRequest {
+            settings: self.settings.clone(),
+            set: self.overrides.clone(),
+            vars: Some(vars),
+        }
+    }
+
+    fn run(&mut self, args: &str, progress: &mut dyn FnMut(u64, u64) -> bool) -> Reply {
+        let mut settings = self.settings.clone();
+        for pair in args.split_whitespace() {
+            if let Err(e) = apply_setting(&mut settings, pair) {
+                return Reply::error(format!("error: {e}\n"));
+            }
+        }
+        let previous = std::mem::replace(&mut self.settings, settings);
+        let request = self.request();
+        let mut out = String::new();
+        if let Ok(Some(warning)) = self.session.stability_warning(&request) {
+            out += &warning;
+            out.push('\n');
+        }
+        let mut table = Table::default();
+        match self.session.run_reporting(&request, &mut table, progress) {
+            Ok(stats) => {
+                let s = self
+                    .session
+                    .settings(&request)
+                    .expect("the run just used them");
+                let _ = writeln!(
+                    out,
+                    "ran TIME {} to {} (dt {}, {}): {} steps, {} rows saved",
+                    s.start,
+                    s.stop,
+                    s.dt,
+                    s.method.name(),
+                    stats.steps,
+                    table.rows.len()
+                );
+                self.last = Some(table);
+                Reply::ok(out)
+            }
+            Err(failure) => {
+                self.settings = previous;
+                Reply::error(out + &self.render(&failure))
+            }
+        }
+    }
+
+    fn set(&mut self, args: &str) -> Reply {
+        let Some((name, value)) = args.split_once('=') else {
+            return Reply::error("error: expected `set NAME = VALUE`\n".into());
+        };
+        let name = name.trim();
+        let Ok(value) = value.trim().parse::<f64>() else {
+            return Reply::error(format!("error: `{}` is not a number\n", value.trim()));
+        };
+        match self.session.settable(name) {
+            Ok(v) => {
+                let shown = self.session.model.vars[v].name.clone();
+                self.overrides
+                    .retain(|(n, _)| !n.eq_ignore_ascii_case(&shown));
+                self.overrides.push((shown.clone(), value));
+                Reply::ok(format!(
+                    "{shown} = {value} (until unset; `run` to see it)\n"
+                ))
+            }
+            Err(failure) => Reply::error(self.render(&failure)),
+        }
+    }
+
+    fn unset(&mut self, name: &str) -> Reply {
+        let before = self.overrides.len();
+        self.overrides
+            .retain(|(n, _)| !n.eq_ignore_ascii_case(name));
+        if self.overrides.len() == before {
+            return Reply::error(format!("error: `{name}` has no override\n"));
+        }
+        Reply::ok(format!("{name}: override dropped\n"))
+    }
+
+    fn list_overrides(&self) -> String {
+        if self.overrides.is_empty() {
+            return "no overrides\n".into();
+        }
+        self.overrides
+            .iter()
+            .map(|(n, v)| format!("{n} = {v}\n"))
+            .collect()
+    }
+
+    fn var(&self, name: &str) -> Result<VarId, Reply> {
+        self.session.model.lookup(name).ok_or_else(|| {
+            let hint = self
+                .session
+                .model
+                .suggest(name)
+                .map(|s| format!(" (did you mean `{s}`?)"))
+                .unwrap_or_default();
+            Reply::error(format!("error: the model has no variable `{name}`{hint}\n"))
+        })
+    }
+
+    /// The last run's final value of a variable.
+    fn final_value(&self, v: VarId) -> Option<f64> {
+        let table = self.last.as_ref()?;
+        let column = table
+            .columns
+            .iter()
+            .position(|c| *c == self.session.model.vars[v].name)?;
+        table.rows.last().map(|r| r[column])
+    }
+
+    fn show(&self, name: &str) -> Reply {
+        let v = match self.var(name) {
+            Ok(v) => v,
+            Err(reply) => return reply,
+        };
+        let model = &self.session.model;
+        let var = &model.vars[v];
+        let text = &self.session.source.text;
+        let mut out = format!("{} ({})\n", var.name, var.kind.describe());
+        match var.origin {
+            Some((owner, function)) => {
+                let _ = writeln!(
+                    out,
+                    "  hidden state of {} in `{}`",
+                    function.name(),
+                    model.vars[owner].name
+                );
+            }
+            None => {
+                let written = |span: crate::diagnostic::Span| {
+                    text[span.range()].trim_end().replace('\n', "\n  ")
+                };
+                let _ = writeln!(out, "  {}", written(var.span));
+                if let Some((_, flow)) = &var.flow {
+                    let _ = writeln!(out, "  {}", written(*flow));
+                }
+            }
+        }
+        if let Some((_, value)) = self
+            .overrides
+            .iter()
+            .find(|(n, _)| n.eq_ignore_ascii_case(&var.name))
+        {
+            let _ = writeln!(out, "  override: {value}");
+        }
+        match self.final_value(v) {
+            Some(value) => {
+                let _ = writeln!(out, "  at the end of the last run: {value}");
+            }
+            None => out += "  not run yet (`run`)\n",
+        }
+        let inputs = self.inputs(v);
+        let users: Vec<String> = (0..model.vars.len())
+            .filter(|&u| self.inputs(u).contains(&model.vars[v].name))
+            .map(|u| model.vars[u].name.clone())
+            .collect();
+        let _ = writeln!(out, "  inputs: {}", list(&inputs));
+        let _ = writeln!(out, "  used by: {}", list(&users));
+        Reply::ok(out)
+    }
+
+    /// The names a variable's equations read (a level's: its initial value and its flow).
+    fn inputs(&self, v: VarId) -> Vec<String> {
+        let model = &self.session.model;
+        let mut refs = model.reads(Ref::Var(v));
+        if let Some(rate) = model.vars[v].rate() {
+            rate.visit_refs(&mut |r| refs.push(r));
+        }
+        let mut names: Vec<String> = refs.into_iter().map(|r| model.describe(r)).collect();
+        names.sort();
+        names.dedup();
+        names
+    }
+
+    fn listing(&self, kind: Option<VarKind>) -> Reply {
+        let model = &self.session.model;
+        let mut out = String::new();
+        for v in model
+            .listed()
+            .filter(|&v| kind.is_none_or(|k| model.vars[v].kind == k))
+        {
+            let value = self
+                .final_value(v)
+                .map_or_else(|| "-".to_string(), |x| x.to_string());
+            let _ = writeln!(
+                out,
+                "{:<24} {:<10} {value}",
+                model.vars[v].name,
+                model.vars[v].kind.describe()
+            );
+        }
+        if self.last.is_none() {
+            out += "(values appear after `run`)\n";
+        }
+        Reply::ok(out)
+    }
+
+    fn last_run(&self) -> Result<&Table, Reply> {
+        self.last
+            .as_ref()
+            .ok_or_else(|| Reply::error("error: nothing has run yet: `run` first\n".into()))
+    }
+
+    /// The columns of the last run named in `names`, in that order.
+    fn columns(&self, names: &[&str]) -> Result<Vec<usize>, Reply> {
+        let table = self.last_run()?;
+        names
+            .iter()
+            .map(|n| {
+                table
+                    .columns
+                    .iter()
+                    .position(|c| c.eq_ignore_ascii_case(n))
+                    .ok_or_else(|| match self.var(n) {
+                        Err(reply) => reply,
+                        Ok(_) => {
+                            Reply::error(format!("error: `{n}` was not saved in the last run\n"))
+                        }
+                    })
+            })
+            .collect()
+    }
+
+    fn at(&self, args: &str) -> Reply {
+        let mut words = args.split_whitespace();
+        let Some(Ok(time)) = words.next().map(str::parse::<f64>) else {
+            return Reply::error("error: expected `at TIME NAME...`\n".into());
+        };
+        let names: Vec<&str> = words.collect();
+        let (table, columns) = match self.last_run().and_then(|t| Ok((t, self.columns(&names)?))) {
+            Ok(x) => x,
+            Err(reply) => return reply,
+        };
+        let times = &table.times;
+        let Some(after) = times
+            .iter()
+            .position(|&t| t >= time - 1e-12 * time.abs().max(1.0))
+        else {
+            return Reply::error(format!("error: TIME {time} is after the last run's end\n"));
+        };
+        if time < times[0] - 1e-12 * time.abs().max(1.0) {
+            return Reply::error(format!(
+                "error: TIME {time} is before the last run's start\n"
+            ));
+        }
+        let mut out = String::new();
+        for &c in &columns {
+            let exact = (times[after] - time).abs() <= 1e-12 * time.abs().max(1.0);
+            let value = if exact || after == 0 {
+                table.rows[after][c]
+            } else {
+                let (t0, t1) = (times[after - 1], times[after]);
+                let (y0, y1) = (table.rows[after - 1][c], table.rows[after][c]);
+                y0 + (y1 - y0) * (time - t0) / (t1 - t0)
+            };
+            let how = if exact { "" } else { " (interpolated)" };
+            let _ = writeln!(out, "{} at {time} = {value}{how}", table.columns[c]);
+        }
+        Reply::ok(out)
+    }
+
+    fn table(&self, args: &str) -> Reply {
+        let (names, options) = split_options(args);
+        let every = options.iter().find(|(k, _)| *k == "every").map(|(_, v)| *v);
+        let (table, columns) = match self.last_run().and_then(|t| Ok((t, self.columns(&names)?))) {
+            Ok(x) => x,
+            Err(reply) => return reply,
+        };
+        let width = 14;
+        let mut out = format!("{:>width$}", "time");
+        for &c in &columns {
+            let _ = write!(out, " {:>width$}", table.columns[c]);
+        }
+        out.push('\n');
+        for (t, row) in table.times.iter().zip(&table.rows) {
+            if let Some(every) = every {
+                let k = (t - table.times[0]) / every;
+                if (k - k.round()).abs() > 1e-9 {
+                    continue;
+                }
+            }
+            let _ = write!(out, "{:>width$}", significant(*t));
+            for &c in &columns {
+                let _ = write!(out, " {:>width$}", significant(row[c]));
+            }
+            out.push('\n');
+        }
+        Reply::ok(out)
+    }
+
+    fn plot(&self, args: &str) -> Reply {
+        let (names, options) = split_options(args);
+        let option = |key: &str| options.iter().find(|(k, _)| *k == key).map(|(_, v)| *v);
+        let (table, columns) = match self.last_run().and_then(|t| Ok((t, self.columns(&names)?))) {
+            Ok(x) => x,
+            Err(reply) => return reply,
+        };
+        let from = option("from").unwrap_or(f64::NEG_INFINITY);
+        let to = option("to").unwrap_or(f64::INFINITY);
+        let rows: Vec<usize> = (0..table.times.len())
+            .filter(|&i| table.times[i] >= from && table.times[i] <= to)
+            .collect();
+        if rows.len() < 2 {
+            return Reply::error("error: fewer than two saved rows in that range\n".into());
+        }
+        let times: Vec<f64> = rows.iter().map(|&i| table.times[i]).collect();
+        let series: Vec<(&str, Vec<f64>)> = columns
+            .iter()
+            .map(|&c| {
+                (
+                    table.columns[c].as_str(),
+                    rows.iter().map(|&i| table.rows[i][c]).collect(),
+                )
+            })
+            .collect();
+        Reply::ok(chart::render(&times, &series, 72, 16))
+    }
+
+    fn save(&self, args: &str) -> Reply {
+        let mut words = args.split_whitespace();
+        let Some(path) = words.next() else {
+            return Reply::error("error: expected `save FILE.csv [NAME...]`\n".into());
+        };
+        let names: Vec<&str> = words.collect();
+        let table = match self.last_run() {
+            Ok(t) => t,
+            Err(reply) => return reply,
+        };
+        let columns = if names.is_empty() {
+            (0..table.columns.len()).collect()
+        } else {
+            match self.columns(&names) {
+                Ok(c) => c,
+                Err(reply) => return reply,
+            }
+        };
+        match write_csv(table, &columns, path) {
+            Ok(()) => Reply::ok(format!("wrote {} rows to {path}\n", table.rows.len())),
+            Err(e) => Reply::error(format!("error: cannot write {path}: {e}\n")),
+        }
+    }
+
+    fn reload(&mut self) -> Reply {
+        let path = self.session.source.path.clone();
+        match Session::open(&path) {
+            Ok(session) => self.replace(session, format!("reloaded {path}\n")),
+            Err(failed) => Reply::error(failed.render() + "the previous model stays in force\n"),
+        }
+    }
+
+    /// Puts a new model in force, dropping overrides it has no place for.
+    fn replace(&mut self, session: Session, message: String) -> Reply {
+        let mut out = message;
+        if !session.warnings.is_empty() {
+            out += &session.source.render_all(&session.warnings);
+        }
+        self.overrides.retain(|(name, _)| {
+            let keep = session.settable(name).is_ok();
+            if !keep {
+                let _ = writeln!(
+                    out,
+                    "override of `{name}` dropped: the model has no such const or level"
+                );
+            }
+            keep
+        });
+        self.session = session;
+        self.last = None;
+        Reply::ok(out)
+    }
+
+    /// Adds or redefines an equation typed at the prompt; on an error the old model stays.
+    fn equation(&mut self, line: &str) -> Reply {
+        self.pending.push_str(line);
+        self.pending.push('\n');
+        let typed = self.pending.clone();
+        let listing = match parse_listing(&typed) {
+            Ok(listing) => listing,
+            Err(d) if d.message.ends_with("end of input") => {
+                return Reply {
+                    needs_more: true,
+                    ..Reply::default()
+                };
+            }
+            Err(d) => {
+                self.pending.clear();
+                return Reply::error(Source::new("<input>", typed).render(&d));
+            }
+        };
+        self.pending.clear();
+        let mut text = self.session.source.text.clone();
+        let current = parse_listing(&text).expect("the model in force parses");
+        let mut removed: Vec<std::ops::Range<usize>> = Vec::new();
+        let mut names = Vec::new();
+        for statement in &listing.statements {
+            let Statement::Equation(new) = statement else {
+                continue;
+            };
+            names.push(new.name.text.clone());
+            for old in &current.statements {
+                let Statement::Equation(old) = old else {
+                    continue;
+                };
+                let value = |k: EquationKind| matches!(k, EquationKind::Aux | EquationKind::Const);
+                let replaces = old.name.key() == new.name.key()
+                    && (old.kind == new.kind || (value(old.kind) && value(new.kind)));
+                if replaces {
+                    removed.push(old.span.range());
+                }
+            }
+        }
+        removed.sort_by_key(|r| std::cmp::Reverse(r.start));
+        let redefined = !removed.is_empty();
+        for range in removed {
+            text.replace_range(range, "");
+        }
+        if !text.ends_with('\n') {
+            text.push('\n');
+        }
+        text.push_str(&typed);
+        let path = self.session.source.path.clone();
+        match Session::compile(Source::new(path, text)) {
+            Ok(session) => {
+                let verb = if redefined { "redefined" } else { "added" };
+                self.replace(
+                    session,
+                    format!("{verb} {} (`run` to see it)\n", names.join(", ")),
+                )
+            }
+            Err(failed) => Reply::error(failed.render() + "the previous model stays in force\n"),
+        }
+    }
+
+    /// `= EXPR` on the last run's final state: the names become their values.
+    fn evaluate(&self, expr: &str) -> Reply {
+        let Ok(parsed) = parse_expr(expr) else {
+            let d = parse_expr(expr).unwrap_err();
+            return Reply::error(Source::new("<input>", expr).render(&d));
+        };
+        let table = match self.last_run() {
+            Ok(t) => t,
+            Err(reply) => return reply,
+        };
+        let end = *table.times.last().expect("a run saves its last row");
+        let mut names = Vec::new();
+        collect_names(&parsed, &mut names);
+        names.sort_by_key(|(span, _)| std::cmp::Reverse(span.start));
+        let mut text = expr.to_string();
+        for (span, name) in names {
+            if crate::model::Reserved::lookup(&name.to_ascii_uppercase()).is_some()
+                || name.eq_ignore_ascii_case("PI")
+            {
+                continue;
+            }
+            let v = match self.var(&name) {
+                Ok(v) => v,
+                Err(reply) => return reply,
+            };
+            let Some(value) = self.final_value(v) else {
+                return Reply::error(format!("error: `{name}` was not saved in the last run\n"));
+            };
+            text.replace_range(
+                span.range(),
+                &format!("({})", ryu::Buffer::new().format(value)),
+            );
+        }
+        let settings = self.session.settings(&self.request()).ok();
+        let dt = settings.map_or(1.0, |s| s.dt);
+        let listing =
+            format!("settings start = {end}, stop = {end}, dt = {dt}\naux VALUE = {text}\n");
+        match Session::compile(Source::new("<input>", listing)) {
+            Ok(session) => match session.table(&RunRequest::default()) {
+                Ok(result) => Reply::ok(format!("{}\n", result.rows[0][0])),
+                Err(failure) => Reply::error(failure.render(&session.source)),
+            },
+            Err(failed) => Reply::error(failed.render()),
+        }
+    }
+}
+
+fn collect_names(e: &crate::syntax::ast::Expr, out: &mut Vec<(crate::diagnostic::Span, String)>) {
+    use crate::syntax::ast::{ExprKind, TableItem};
+    match &e.kind {
+        ExprKind::Name(n) => out.push((e.span, n.clone())),
+        ExprKind::Number(_) => {}
+        ExprKind::Unary(_, a) => collect_names(a, out),
+        ExprKind::Binary(_, a, b) => {
+            collect_names(a, out);
+            collect_names(b, out);
+        }
+        ExprKind::Call(_, args) => args.iter().for_each(|a| collect_names(a, out)),
+        ExprKind::Table(items) => items.iter().for_each(|i| match i {
+            TableItem::Value(v) => collect_names(v, out),
+            TableItem::Point(x, y) => {
+                collect_names(x, out);
+                collect_names(y, out);
+            }
+        }),
+    }
+}
+
+fn list(names: &[String]) -> String {
+    if names.is_empty() {
+        "none".into()
+    } else {
+        names.join(", ")
+    }
+}
+
+/// Splits `A B key=1` into the names and the numeric options.
+fn split_options(args: &str) -> (Vec<&str>, Vec<(&str, f64)>) {
+    let mut names = Vec::new();
+    let mut options = Vec::new();
+    for word in args.split_whitespace() {
+        match word.split_once('=').map(|(k, v)| (k, v.parse::<f64>())) {
+            Some((k, Ok(v))) => options.push((k, v)),
+            _ => names.push(word),
+        }
+    }
+    (names, options)
+}
+
+fn apply_setting(settings: &mut SettingsOverride, pair: &str) -> Result<(), String> {
+    let (key, value) = pair
+        .split_once('=')
+        .ok_or_else(|| format!("expected key=value, found `{pair}`"))?;
+    let number = || {
+        value
+            .parse::<f64>()
+            .map_err(|_| format!("`{value}` is not a number"))
+    };
+    match key {
+        "start" => settings.start = Some(number()?),
+        "stop" => settings.stop = Some(number()?),
+        "dt" => settings.dt = Some(number()?),
+        "save_every" => settings.save_every = Some(number()?),
+        "seed" => {
+            settings.seed = Some(
+                value
+                    .parse()
+                    .map_err(|_| format!("`{value}` is not a seed"))?,
+            )
+        }
+        "method" => {
+            settings.method = Some(Method::parse(value).ok_or_else(|| {
+                format!(
+                    "unknown method `{value}`: one of {}",
+                    Method::NAMES.join(", ")
+                )
+            })?)
+        }
+        _ => {
+            return Err(format!(
+                "unknown run setting `{key}`: start, stop, dt, method, save_every, seed"
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn write_csv(table: &Table, columns: &[usize], path: &str) -> io::Result<()> {
+    let file = AtomicFile::create(std::path::Path::new(path))?;
+    let mut sink = CsvSink::new(file.writer()?);
+    let names: Vec<String> = columns.iter().map(|&c| table.columns[c].clone()).collect();
+    sink.begin(&names)?;
+    let mut row = vec![0.0; columns.len()];
+    for (t, values) in table.times.iter().zip(&table.rows) {
+        for (out, &c) in row.iter_mut().zip(columns) {
+            *out = values[c];
+        }
+        sink.row(*t, &row)?;
+    }
+    sink.finish()?;
+    std::io::Write::flush(&mut sink.into_inner()?)?;
+    file.commit()
+}
