@@ -1,7 +1,8 @@
-//! A plot for the terminal: one character per point on a grid, axes with the value range, a
-//! legend naming each series' mark.
+//! A plot for the terminal: a block character per point on a grid, axes with the value
+//! range, a legend naming each series' shade.
 
-const MARKS: [char; 6] = ['*', '+', 'o', 'x', '#', '@'];
+/// Block characters, one per series, told apart by their shade.
+const MARKS: [char; 6] = ['█', '▓', '▒', '░', '▞', '▚'];
 
 /// Draws `series` against `times` in a `width` × `height` character grid.
 pub fn render(times: &[f64], series: &[(&str, Vec<f64>)], width: usize, height: usize) -> String {
@@ -64,8 +65,8 @@ mod tests {
         let times: Vec<f64> = (0..11).map(f64::from).collect();
         let chart = render(&times, &[("X", times.clone())], 11, 5);
         let lines: Vec<&str> = chart.lines().collect();
-        assert!(lines[0].starts_with("10 │") && lines[0].ends_with('*'));
-        assert!(lines[4].starts_with(" 0 │*"));
-        assert!(chart.contains("* X"));
+        assert!(lines[0].starts_with("10 │") && lines[0].ends_with('█'));
+        assert!(lines[4].starts_with(" 0 │█"));
+        assert!(chart.contains("█ X"));
     }
 }
