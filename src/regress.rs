@@ -2,7 +2,6 @@
 //! file recording the settings it was made with.
 
 use crate::compare::{Comparison, Series, Tolerance, compare};
-use crate::model::Method;
 use crate::output::CsvSink;
 use crate::sim::SettingsOverride;
 use crate::{RunRequest, Session};
@@ -149,35 +148,7 @@ fn recorded_settings(golden: &str) -> Result<SettingsOverride, String> {
         .ok_or("no `# settings:` line: rewrite it with `stockflow test --bless`")?;
     let mut settings = SettingsOverride::default();
     for pair in line.split_whitespace() {
-        let (key, value) = pair
-            .split_once('=')
-            .ok_or_else(|| format!("bad setting `{pair}`"))?;
-        let number = || {
-            value
-                .parse::<f64>()
-                .map_err(|_| format!("bad value in `{pair}`"))
-        };
-        match key {
-            "start" => settings.start = Some(number()?),
-            "stop" => settings.stop = Some(number()?),
-            "dt" => settings.dt = Some(number()?),
-            "save_every" => settings.save_every = Some(number()?),
-            "rtol" => settings.rtol = Some(number()?),
-            "atol" => settings.atol = Some(number()?),
-            "seed" => {
-                settings.seed = Some(
-                    value
-                        .parse()
-                        .map_err(|_| format!("bad value in `{pair}`"))?,
-                )
-            }
-            "method" => {
-                settings.method = Some(
-                    Method::parse(value).ok_or_else(|| format!("unknown method in `{pair}`"))?,
-                )
-            }
-            _ => return Err(format!("unknown setting `{key}`")),
-        }
+        settings.apply(pair)?;
     }
     Ok(settings)
 }

@@ -75,17 +75,7 @@ pub fn linearize(
 
 /// Eigenvalues (sorted fastest first, conjugates together) and their eigenvectors' shares.
 pub fn modes(jacobian: &DMatrix<f64>) -> Vec<Mode> {
-    if jacobian.is_empty() {
-        return Vec::new();
-    }
-    let mut eigenvalues: Vec<Complex<f64>> = jacobian
-        .clone()
-        .complex_eigenvalues()
-        .iter()
-        .copied()
-        .collect();
-    eigenvalues.sort_by(|a, b| b.norm().total_cmp(&a.norm()).then(b.im.total_cmp(&a.im)));
-    eigenvalues
+    eigenvalues(jacobian)
         .into_iter()
         .map(|eigenvalue| Mode {
             eigenvalue,

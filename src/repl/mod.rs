@@ -4,7 +4,7 @@
 mod chart;
 pub mod complete;
 
-use crate::model::{Method, Ref, VarId, VarKind};
+use crate::model::{Ref, VarId, VarKind};
 use crate::output::analysis::significant;
 use crate::output::{AtomicFile, CsvSink, Sink, Table};
 use crate::report::Source;
@@ -177,7 +177,7 @@ impl Repl {
     fn run(&mut self, args: &str, progress: &mut dyn FnMut(u64, u64) -> bool) -> Reply {
         let mut settings = self.settings.clone();
         for pair in args.split_whitespace() {
-            if let Err(e) = apply_setting(&mut settings, pair) {
+            if let Err(e) = settings.apply(pair) {
                 return Reply::error(format!("error: {e}\n"));
             }
         }
@@ -689,44 +689,6 @@ fn split_options(args: &str) -> (Vec<&str>, Vec<(&str, f64)>) {
         }
     }
     (names, options)
-}
-
-fn apply_setting(settings: &mut SettingsOverride, pair: &str) -> Result<(), String> {
-    let (key, value) = pair
-        .split_once('=')
-        .ok_or_else(|| format!("expected key=value, found `{pair}`"))?;
-    let number = || {
-        value
-            .parse::<f64>()
-            .map_err(|_| format!("`{value}` is not a number"))
-    };
-    match key {
-        "start" => settings.start = Some(number()?),
-        "stop" => settings.stop = Some(number()?),
-        "dt" => settings.dt = Some(number()?),
-        "save_every" => settings.save_every = Some(number()?),
-        "seed" => {
-            settings.seed = Some(
-                value
-                    .parse()
-                    .map_err(|_| format!("`{value}` is not a seed"))?,
-            )
-        }
-        "method" => {
-            settings.method = Some(Method::parse(value).ok_or_else(|| {
-                format!(
-                    "unknown method `{value}`: one of {}",
-                    Method::NAMES.join(", ")
-                )
-            })?)
-        }
-        _ => {
-            return Err(format!(
-                "unknown run setting `{key}`: start, stop, dt, method, save_every, seed"
-            ));
-        }
-    }
-    Ok(())
 }
 
 fn write_csv(table: &Table, columns: &[usize], path: &str) -> io::Result<()> {

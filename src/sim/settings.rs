@@ -153,6 +153,47 @@ pub struct SettingsError {
 }
 
 impl SettingsOverride {
+    /// Applies one `key=value` (start, stop, dt, method, save_every, seed, rtol, atol).
+    pub fn apply(&mut self, pair: &str) -> Result<(), String> {
+        let (key, value) = pair
+            .split_once('=')
+            .ok_or_else(|| format!("expected key=value, found `{pair}`"))?;
+        let number = || {
+            value
+                .parse::<f64>()
+                .map_err(|_| format!("`{value}` is not a number (in `{pair}`)"))
+        };
+        match key {
+            "start" => self.start = Some(number()?),
+            "stop" => self.stop = Some(number()?),
+            "dt" => self.dt = Some(number()?),
+            "save_every" => self.save_every = Some(number()?),
+            "rtol" => self.rtol = Some(number()?),
+            "atol" => self.atol = Some(number()?),
+            "seed" => {
+                self.seed = Some(
+                    value
+                        .parse()
+                        .map_err(|_| format!("`{value}` is not a seed"))?,
+                )
+            }
+            "method" => {
+                self.method = Some(Method::parse(value).ok_or_else(|| {
+                    format!(
+                        "unknown method `{value}`: one of {}",
+                        Method::NAMES.join(", ")
+                    )
+                })?)
+            }
+            _ => {
+                return Err(format!(
+                    "unknown setting `{key}`: start, stop, dt, method, save_every, seed, rtol, atol"
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// Whether the setting `key` comes from here rather than from the listing.
     pub fn overrides(&self, key: &str) -> bool {
         match key {
