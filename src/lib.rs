@@ -15,6 +15,7 @@ pub mod regress;
 pub mod repl;
 pub mod report;
 pub mod sim;
+pub mod structure;
 pub mod syntax;
 
 use analysis::Linearization;
@@ -225,6 +226,40 @@ impl Session {
             LinearError::Unsupported(m) => Failure::Other(m),
         })?;
         Ok((linear, settings))
+    }
+
+    /// The causal graph with link polarities sampled along a run of the request.
+    pub fn causal_graph(
+        &self,
+        request: &RunRequest,
+        consts: bool,
+    ) -> Result<structure::Graph, Failure> {
+        let (lowered, settings) = self.lower(request)?;
+        let mut sim =
+            Simulation::new(&lowered, &settings, Vec::new(), Vec::new()).map_err(Failure::Other)?;
+        structure::causal_graph(&self.model, &mut sim, consts).map_err(|e| self.run_failure(e))
+    }
+
+    /// The feedback loops of the causal graph, each starting at a level's rate where it has
+    /// one (as the paper writes them), else at its first variable in listing order.
+    pub fn loops(
+        &self,
+        graph: &structure::Graph,
+        bounds: &structure::loops::Bounds,
+    ) -> structure::loops::Loops {
+        let model = &self.model;
+        let names = |v: VarId| model.vars[v].name.clone();
+        let rotate = |vars: &[VarId]| {
+            let feeds_level = |i: usize| {
+                model.vars[vars[i]].kind == VarKind::Aux
+                    && model.vars[vars[(i + 1) % vars.len()]].kind == VarKind::Level
+            };
+            (0..vars.len())
+                .filter(|&i| feeds_level(i))
+                .min_by_key(|&i| vars[i])
+                .unwrap_or_else(|| (0..vars.len()).min_by_key(|&i| vars[i]).unwrap_or(0))
+        };
+        structure::loops::find(graph, &names, &rotate, bounds)
     }
 
     /// A warning when the run's dt is outside its method's stability region for the model

@@ -44,6 +44,39 @@ enum Command {
         #[command(flatten)]
         tolerance: ToleranceArgs,
     },
+    /// The causal graph: links with polarities sampled along a run (DOT renders with Graphviz).
+    Graph {
+        file: String,
+        #[arg(long, default_value = "dot", value_parser = ["dot", "text", "json"])]
+        format: String,
+        /// Write to this file instead of stdout
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// Include constants
+        #[arg(long)]
+        consts: bool,
+        /// Only the variables within --depth links of this one
+        #[arg(long)]
+        around: Option<String>,
+        #[arg(long, default_value_t = 2)]
+        depth: usize,
+        #[command(flatten)]
+        settings: SettingsArgs,
+    },
+    /// Every feedback loop with its polarity, in the paper's notation (or JSON).
+    Loops {
+        file: String,
+        #[arg(long, default_value = "text", value_parser = ["text", "json"])]
+        format: String,
+        /// Stop after this many loops
+        #[arg(long, default_value_t = 10_000)]
+        max_loops: usize,
+        /// Stop after this many seconds
+        #[arg(long, default_value_t = 10.0)]
+        max_seconds: f64,
+        #[command(flatten)]
+        settings: SettingsArgs,
+    },
     /// Explore a model interactively (also `stockflow MODEL.lst`); reads a script from a pipe.
     Repl {
         /// The listing (*.lst)
@@ -261,6 +294,30 @@ fn main() -> ExitCode {
                 tolerance,
             } => test(paths, bless, tolerance.tolerance()),
             Command::Repl { file } => repl(&file),
+            Command::Graph {
+                file,
+                format,
+                output,
+                consts,
+                around,
+                depth,
+                settings,
+            } => graph(
+                &file,
+                &format,
+                output.as_deref(),
+                consts,
+                around.as_deref(),
+                depth,
+                settings,
+            ),
+            Command::Loops {
+                file,
+                format,
+                max_loops,
+                max_seconds,
+                settings,
+            } => loops(&file, &format, max_loops, max_seconds, settings),
             Command::Plot {
                 result,
                 output,
@@ -366,6 +423,78 @@ fn linearize(args: LinearizeArgs) -> Outcome {
         "csv" => analysis::csv(&linear),
         "json" => analysis::json(&linear, &report),
         _ => analysis::table(&linear, &report, &args.file),
+    };
+    print_stdout(&text);
+    Ok(())
+}
+
+fn graph(
+    file: &str,
+    format: &str,
+    output: Option<&Path>,
+    consts: bool,
+    around: Option<&str>,
+    depth: usize,
+    settings: SettingsArgs,
+) -> Outcome {
+    use stockflow::structure::{neighbourhood, render};
+    let session = Session::open(file)?;
+    let fail = |f: Failure| Failed::new(session.source.clone(), f);
+    let mut graph = session
+        .causal_graph(&settings.request(None), consts)
+        .map_err(fail)?;
+    if let Some(name) = around {
+        let center = session.model.lookup(name).ok_or_else(|| {
+            fail(Failure::Usage(format!(
+                "the model has no variable `{name}`"
+            )))
+        })?;
+        graph = neighbourhood(&graph, center, depth);
+    }
+    let model = &session.model;
+    let text = match format {
+        "text" => render::graph_text(model, &graph),
+        "json" => render::graph_json(model, &graph),
+        _ => render::graph_dot(model, &graph, &title_of(file)),
+    };
+    match output {
+        Some(path) => {
+            let file = AtomicFile::create(path).map_err(|e| fail(Failure::Output(e)))?;
+            let mut w = file.writer().map_err(|e| fail(Failure::Output(e)))?;
+            w.write_all(text.as_bytes())
+                .and_then(|()| w.flush())
+                .map_err(|e| fail(Failure::Output(e)))?;
+            drop(w);
+            file.commit().map_err(|e| fail(Failure::Output(e)))
+        }
+        None => {
+            print_stdout(&text);
+            Ok(())
+        }
+    }
+}
+
+fn loops(
+    file: &str,
+    format: &str,
+    max_loops: usize,
+    max_seconds: f64,
+    settings: SettingsArgs,
+) -> Outcome {
+    use stockflow::structure::{loops::Bounds, render};
+    let session = Session::open(file)?;
+    let fail = |f: Failure| Failed::new(session.source.clone(), f);
+    let graph = session
+        .causal_graph(&settings.request(None), false)
+        .map_err(fail)?;
+    let bounds = Bounds {
+        max_loops,
+        max_time: std::time::Duration::from_secs_f64(max_seconds.max(0.0)),
+    };
+    let found = session.loops(&graph, &bounds);
+    let text = match format {
+        "json" => render::loops_json(&session.model, &found),
+        _ => render::loops_text(&session.model, &found),
     };
     print_stdout(&text);
     Ok(())

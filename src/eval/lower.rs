@@ -38,6 +38,8 @@ pub struct Lowered {
     /// Total length of the memories of hidden states (DERIVN, PREVIOUS, INITIAL, DELAYPPL).
     pub history_len: usize,
     pub tables: Vec<Table>,
+    /// How many hidden states the model has (their slots end the layout).
+    pub hidden_count: usize,
     /// Times where STEP and RAMP with constant times change (STEP at `t0 - dt/2`, where its
     /// half-step rule flips), sorted: an adaptive method must not step across them.
     pub breaks: Vec<f64>,
@@ -144,6 +146,7 @@ pub fn lower(
         history_len,
         tables: model.tables.clone(),
         breaks,
+        hidden_count: model.hidden.len(),
         layout,
     })
 }

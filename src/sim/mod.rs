@@ -5,6 +5,7 @@ mod hidden;
 mod implicit;
 mod integrate;
 pub mod linear;
+pub mod probe;
 mod run;
 pub mod settings;
 

@@ -221,6 +221,12 @@ impl<'p> Simulation<'p> {
         self.start_step(last)
     }
 
+    /// Advances from step `n - 1` and starts step `n`.
+    pub(super) fn advance_and_start(&mut self, n: u64) -> Result<(), RunError> {
+        self.advance(n - 1)?;
+        self.start_step(n)
+    }
+
     /// The step's start: TIME, the auxiliaries and hidden states, then what they record.
     fn start_step(&mut self, n: u64) -> Result<(), RunError> {
         self.set_time(n as f64);

@@ -12,6 +12,7 @@ mod golden;
 mod library;
 mod reference;
 mod repl;
+mod structure;
 mod support;
 
 #[path = "../../benches/reference/ship.rs"]

@@ -1,0 +1,277 @@
+//! Structural analysis: the causal graph with link polarities sampled along a run, and its
+//! feedback loops with their polarities.
+
+pub mod loops;
+pub mod render;
+
+use crate::builtins::Builtin;
+use crate::model::{Model, Ref, VarId, VarKind};
+use crate::sim::Simulation;
+use crate::sim::probe::Follower;
+use std::collections::BTreeMap;
+
+/// The sign of a link: of the partial derivative of the target's equation with respect to the
+/// source, over every sampled state of the run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Polarity {
+    Positive,
+    Negative,
+    /// Changes sign during the run.
+    Both,
+    /// Vanishes throughout.
+    Zero,
+}
+
+impl Polarity {
+    pub fn symbol(self) -> &'static str {
+        match self {
+            Polarity::Positive => "+",
+            Polarity::Negative => "-",
+            Polarity::Both => "±",
+            Polarity::Zero => "0",
+        }
+    }
+
+    /// The polarity of a chain of links: the product of signs; ± wins over 0.
+    pub fn product(links: impl IntoIterator<Item = Polarity>) -> Polarity {
+        let mut negative = false;
+        let mut zero = false;
+        for p in links {
+            match p {
+                Polarity::Both => return Polarity::Both,
+                Polarity::Zero => zero = true,
+                Polarity::Negative => negative = !negative,
+                Polarity::Positive => {}
+            }
+        }
+        match (zero, negative) {
+            (true, _) => Polarity::Zero,
+            (false, true) => Polarity::Negative,
+            (false, false) => Polarity::Positive,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Link {
+    pub from: VarId,
+    pub to: VarId,
+    pub polarity: Polarity,
+}
+
+/// The causal graph: an edge from every variable to each one whose equation uses it.
+#[derive(Debug, Clone)]
+pub struct Graph {
+    pub nodes: Vec<VarId>,
+    pub links: Vec<Link>,
+}
+
+/// Signs seen for one link across the samples.
+#[derive(Debug, Default, Clone, Copy)]
+struct Seen {
+    positive: bool,
+    negative: bool,
+}
+
+impl Seen {
+    fn polarity(self) -> Polarity {
+        match (self.positive, self.negative) {
+            (true, true) => Polarity::Both,
+            (true, false) => Polarity::Positive,
+            (false, true) => Polarity::Negative,
+            (false, false) => Polarity::Zero,
+        }
+    }
+}
+
+/// A direct input of an equation: a variable's slot, or a hidden state that follows one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+enum Path {
+    Direct(VarId),
+    /// Through hidden state `h` (its slot), whose value rises with the variable.
+    Through(VarId, usize),
+}
+
+impl Path {
+    fn source(self) -> VarId {
+        match self {
+            Path::Direct(v) | Path::Through(v, _) => v,
+        }
+    }
+}
+
+/// The inputs of each variable's equation (a level's: its flow), hidden states resolved to
+/// the variables they follow.
+fn inputs(model: &Model, var: VarId, hidden_base: usize) -> Vec<Path> {
+    let mut refs = Vec::new();
+    match model.vars[var].kind {
+        VarKind::Level => {
+            if let Some(rate) = model.vars[var].rate() {
+                rate.visit_refs(&mut |r| refs.push(r));
+            }
+        }
+        VarKind::Aux => model.vars[var].expr.visit_refs(&mut |r| refs.push(r)),
+        VarKind::Const => {}
+    }
+    let mut paths = Vec::new();
+    for r in refs {
+        match r {
+            Ref::Var(v) => paths.push(Path::Direct(v)),
+            Ref::Hidden(h) => {
+                let hidden = &model.hidden[h];
+                let followed = match hidden.function {
+                    Builtin::Previous | Builtin::DelayPpl => hidden.recorded(),
+                    Builtin::Derivn | Builtin::Initial | Builtin::Pulse => hidden.args.first(),
+                    _ => None,
+                };
+                let mut sources = Vec::new();
+                if let Some(e) = followed {
+                    e.visit_refs(&mut |r| {
+                        if let Ref::Var(v) = r {
+                            sources.push(v);
+                        }
+                    });
+                }
+                paths.extend(
+                    sources
+                        .into_iter()
+                        .map(|v| Path::Through(v, hidden_base + h)),
+                );
+            }
+        }
+    }
+    paths.sort();
+    paths.dedup();
+    paths
+}
+
+/// The graph of `model` with polarities sampled at every saved row of `sim`'s run.
+pub fn causal_graph(
+    model: &Model,
+    sim: &mut Simulation,
+    consts: bool,
+) -> Result<Graph, crate::sim::RunError> {
+    let hidden_base = sim.hidden_base();
+    let targets: Vec<VarId> = (0..model.vars.len())
+        .filter(|&v| model.vars[v].kind != VarKind::Const)
+        .collect();
+    let mut seen: BTreeMap<(VarId, VarId), Seen> = BTreeMap::new();
+    let paths: Vec<(VarId, Vec<Path>)> = targets
+        .iter()
+        .map(|&t| (t, inputs(model, t, hidden_base)))
+        .collect();
+    for (t, ps) in &paths {
+        for p in ps {
+            seen.entry((p.source(), *t)).or_default();
+        }
+    }
+    sim.run_sampling(&mut |sim| sample(sim, &paths, &mut seen))?;
+    let keep = |v: VarId| consts || model.vars[v].kind != VarKind::Const;
+    let links: Vec<Link> = seen
+        .into_iter()
+        .filter(|((from, _), _)| keep(*from))
+        .map(|((from, to), s)| Link {
+            from,
+            to,
+            polarity: s.polarity(),
+        })
+        .collect();
+    let nodes = (0..model.vars.len()).filter(|&v| keep(v)).collect();
+    Ok(Graph { nodes, links })
+}
+
+/// Records the sign of every link's partial derivative at the simulation's current state.
+fn sample(
+    sim: &Simulation,
+    paths: &[(VarId, Vec<Path>)],
+    seen: &mut BTreeMap<(VarId, VarId), Seen>,
+) {
+    let equations = sim.equations();
+    let followers = sim.followers();
+    let mut state = sim.state().to_vec();
+    for (target, ps) in paths {
+        let Some(equation) = equations.iter().find(|e| e.var == *target) else {
+            continue;
+        };
+        for path in ps {
+            let sign = match *path {
+                Path::Direct(source) => {
+                    slope(&mut state, sim.slot_of(source), |s| equation.code.eval(s))
+                }
+                Path::Through(source, slot) => {
+                    let outer = slope(&mut state, slot, |s| equation.code.eval(s));
+                    let inner = follower_slope(&followers, slot, &mut state, sim.slot_of(source))
+                        .unwrap_or(1.0);
+                    outer * inner
+                }
+            };
+            let entry = seen.entry((path.source(), *target)).or_default();
+            if sign > 0.0 {
+                entry.positive = true;
+            } else if sign < 0.0 {
+                entry.negative = true;
+            }
+        }
+    }
+}
+
+/// How a hidden state's first argument moves with `source` (PREVIOUS and DELAYPPL record
+/// their input as is: +).
+fn follower_slope(
+    followers: &[Follower],
+    slot: usize,
+    state: &mut [f64],
+    source: usize,
+) -> Option<f64> {
+    let follower = followers.iter().find(|f| f.slot == slot)?;
+    Some(slope(state, source, |s| follower.argument.eval(s)))
+}
+
+/// The sign (as -1, 0 or 1) of d f / d state[slot] by central differences.
+fn slope(state: &mut [f64], slot: usize, f: impl Fn(&[f64]) -> f64) -> f64 {
+    let x = state[slot];
+    let h = 1e-6 * x.abs().max(1.0);
+    let here = f(state);
+    state[slot] = x + h;
+    let ahead = f(state);
+    state[slot] = x - h;
+    let behind = f(state);
+    state[slot] = x;
+    let change = ahead - behind;
+    if !change.is_finite() || change.abs() <= 1e-12 * here.abs().max(1e-300) + 1e-300 {
+        return 0.0;
+    }
+    change.signum()
+}
+
+/// The variables within `depth` links of `center`, either way.
+pub fn neighbourhood(graph: &Graph, center: VarId, depth: usize) -> Graph {
+    let mut near = vec![center];
+    let mut frontier = vec![center];
+    for _ in 0..depth {
+        let mut next = Vec::new();
+        for l in &graph.links {
+            for (a, b) in [(l.from, l.to), (l.to, l.from)] {
+                if frontier.contains(&a) && !near.contains(&b) {
+                    near.push(b);
+                    next.push(b);
+                }
+            }
+        }
+        frontier = next;
+    }
+    Graph {
+        nodes: graph
+            .nodes
+            .iter()
+            .copied()
+            .filter(|v| near.contains(v))
+            .collect(),
+        links: graph
+            .links
+            .iter()
+            .filter(|l| near.contains(&l.from) && near.contains(&l.to))
+            .cloned()
+            .collect(),
+    }
+}

@@ -1,0 +1,167 @@
+//! Causal graphs and feedback loops: the paper's loops on the ship, and small models whose
+//! loops and polarities are derived by hand.
+
+use crate::support::*;
+use std::process::Command;
+use stockflow::RunRequest;
+use stockflow::structure::loops::Bounds;
+
+fn loops_of(text: &str) -> Vec<String> {
+    let s = session(text);
+    let graph = s.causal_graph(&RunRequest::default(), false).unwrap();
+    let bounds = Bounds {
+        max_loops: 1000,
+        max_time: std::time::Duration::from_secs(10),
+    };
+    let found = s.loops(&graph, &bounds);
+    stockflow::structure::render::loops_text(&s.model, &found)
+        .lines()
+        .filter(|l| l.starts_with("FBL"))
+        .map(String::from)
+        .collect()
+}
+
+#[test]
+fn goal_seeking_is_negative_and_growth_positive() {
+    assert_eq!(
+        loops_of(
+            "settings stop = 5, dt = 1\ninit X = 0\nflow X = +dt*(GOAL - X)/4\nconst GOAL = 10"
+        ),
+        vec!["FBL1.(-): X(-) => X"]
+    );
+    assert_eq!(
+        loops_of("settings stop = 5, dt = 1\ninit X = 1\nflow X = +dt*GROWTH\naux GROWTH = 0.1*X"),
+        vec!["FBL1.(+): GROWTH(+) => X(+) => GROWTH"]
+    );
+}
+
+#[test]
+fn predator_prey_has_the_five_loops_derived_by_hand() {
+    // Hares breed (+) and are eaten (-); lynxes breed on hares (+) and die (-); and the
+    // predation loop: more lynxes eat more hares, fewer hares feed fewer lynxes (-).
+    let listing = std::fs::read_to_string(root().join("models/predator_prey.lst")).unwrap();
+    assert_eq!(
+        loops_of(&listing),
+        vec![
+            "FBL1.(-): HARES_EATEN(-) => HARES(+) => HARES_EATEN",
+            "FBL2.(+): HARE_BIRTHS(+) => HARES(+) => HARE_BIRTHS",
+            "FBL3.(+): LYNX_BIRTHS(+) => LYNXES(+) => LYNX_BIRTHS",
+            "FBL4.(-): LYNX_DEATHS(-) => LYNXES(+) => LYNX_DEATHS",
+            "FBL5.(-): HARES_EATEN(-) => HARES(+) => LYNX_BIRTHS(+) => LYNXES(+) => HARES_EATEN",
+        ]
+    );
+}
+
+#[test]
+fn the_ship_has_the_papers_feedback_loops() {
+    let listing = std::fs::read_to_string(root().join("models/ship_autopilot.lst")).unwrap();
+    let loops = loops_of(&listing);
+    // FBL1 and FBL2 as the paper prints them.
+    assert!(
+        loops.contains(&"FBL1.(-): DBETADT(+) => BETA(-) => DBETADT".to_string()),
+        "{loops:#?}"
+    );
+    assert!(loops.contains(&"FBL2.(-): DOMEGADT(+) => OMEGA(-) => DOMEGADT".to_string()));
+    let with = |names: &[&str], without: &[&str], sign: &str| {
+        loops.iter().any(|l| {
+            l.contains(&format!(".({sign}):"))
+                && names
+                    .iter()
+                    .all(|n| l.contains(&format!(" {n}(")) || l.contains(&format!(": {n}(")))
+                && without.iter().all(|n| !l.contains(&format!("{n}(")))
+        })
+    };
+    // FBL3 (+): DOMEGADT => OMEGA => DBETADT => BETA => DOMEGADT.
+    assert!(
+        with(&["DOMEGADT", "OMEGA", "DBETADT", "BETA"], &["PSI"], "+"),
+        "{loops:#?}"
+    );
+    // FBL4 (+): PSI through the regulator to the rudder, then OMEGA back to PSI.
+    assert!(with(
+        &[
+            "PSI", "PSI10", "U30", "ALFA12", "DOMEGADT", "OMEGA", "DPSIDT"
+        ],
+        &["BETA"],
+        "+"
+    ));
+    // FBL5 (-): the same through BETA.
+    assert!(with(
+        &["PSI", "ALFA12", "DBETADT", "BETA", "DOMEGADT", "OMEGA"],
+        &[],
+        "-"
+    ));
+    assert_eq!(loops.len(), 12);
+}
+
+fn stockflow(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_stockflow"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn dot_output_renders_with_graphviz() {
+    let out = stockflow(&["graph", "models/ship_autopilot.lst"]);
+    assert!(out.status.success());
+    let dot = String::from_utf8(out.stdout).unwrap();
+    assert!(dot.starts_with("digraph \"ship_autopilot\" {"));
+    assert!(
+        dot.contains("\"BETA\" [shape=box];")
+            && dot.contains("\"DBETADT\" -> \"BETA\" [label=\"+\"];")
+    );
+    let Ok(mut child) = Command::new("dot")
+        .arg("-Tsvg")
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+    else {
+        eprintln!("Graphviz is not installed: the DOT output was not rendered");
+        return;
+    };
+    use std::io::Write;
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(dot.as_bytes())
+        .unwrap();
+    let rendered = child.wait_with_output().unwrap();
+    assert!(
+        rendered.status.success(),
+        "{}",
+        String::from_utf8_lossy(&rendered.stderr)
+    );
+    assert!(String::from_utf8_lossy(&rendered.stdout).contains("<svg"));
+}
+
+#[test]
+fn a_neighbourhood_and_json() {
+    let out = stockflow(&[
+        "graph",
+        "models/ship_autopilot.lst",
+        "--format",
+        "text",
+        "--around",
+        "BETA",
+        "--depth",
+        "1",
+    ]);
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.lines().all(|l| l.contains("BETA")), "{text}");
+    assert!(text.contains("DBETADT -> BETA (+)"));
+    let out = stockflow(&[
+        "loops",
+        "models/predator_prey.lst",
+        "--format",
+        "json",
+        "--max-loops",
+        "2",
+    ]);
+    let json = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        json.contains("\"truncated\":\"stopped at 2 loops (the bound)\""),
+        "{json}"
+    );
+}
