@@ -146,3 +146,52 @@ fn unblock(v: usize, blocked: &mut [bool], blocked_by: &mut [BTreeSet<usize>]) {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::structure::Link;
+
+    fn complete(n: usize) -> Graph {
+        let links = (0..n)
+            .flat_map(|a| (0..n).filter(move |&b| b != a).map(move |b| (a, b)))
+            .map(|(from, to)| Link {
+                from,
+                to,
+                polarity: Polarity::Positive,
+            })
+            .collect();
+        Graph {
+            nodes: (0..n).collect(),
+            links,
+        }
+    }
+
+    fn count(n: usize) -> usize {
+        let bounds = Bounds {
+            max_loops: 100_000,
+            max_time: Duration::from_secs(10),
+        };
+        find(&complete(n), &|v| v.to_string(), &|_| 0, &bounds)
+            .loops
+            .len()
+    }
+
+    #[test]
+    fn counts_the_circuits_of_complete_digraphs() {
+        // Elementary circuits of the complete digraph on n vertices: sum over k >= 2 of
+        // C(n, k) * (k - 1)!  -> 1, 5, 20, 84 for n = 2..5.
+        assert_eq!([count(2), count(3), count(4), count(5)], [1, 5, 20, 84]);
+    }
+
+    #[test]
+    fn stops_at_its_bound() {
+        let bounds = Bounds {
+            max_loops: 7,
+            max_time: Duration::from_secs(10),
+        };
+        let found = find(&complete(5), &|v| v.to_string(), &|_| 0, &bounds);
+        assert_eq!(found.loops.len(), 7);
+        assert!(found.truncated.is_some());
+    }
+}
