@@ -9,6 +9,7 @@ pub mod builtins;
 pub mod compare;
 pub mod diagnostic;
 pub mod eval;
+pub mod lenient;
 pub mod model;
 pub mod output;
 pub mod regress;
@@ -106,8 +107,38 @@ impl Session {
                 model,
                 warnings,
             }),
-            Err(ds) => Err(Failed::new(source, Failure::Model(ds))),
+            Err(mut ds) => {
+                if ds.len() == 1
+                    && ds[0].message.starts_with("syntax error")
+                    && lenient::looks_scrambled(&source.text)
+                {
+                    let note = "this looks like text pasted from a PDF: try `--lenient`, or `stockflow fix` for a clean listing";
+                    ds[0].notes.push(note.to_string());
+                }
+                Err(Failed::new(source, Failure::Model(ds)))
+            }
         }
+    }
+
+    /// Reads pasted text with the lenient reader and builds the listing it rebuilds; the
+    /// report of repairs comes back with the session.
+    pub fn open_lenient(path: &str) -> Result<(Session, String), Box<Failed>> {
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            Failed::new(
+                Source::new(path, ""),
+                Failure::Other(format!("cannot read {path}: {e}")),
+            )
+        })?;
+        let fixed = lenient::fix(&text);
+        let report = fixed.report();
+        if !fixed.problems.is_empty() {
+            return Err(Failed::new(
+                Source::new(path, ""),
+                Failure::Other(format!("the pasted text cannot be repaired:\n{report}")),
+            ));
+        }
+        let session = Session::compile(Source::new(format!("{path} (repaired)"), fixed.listing))?;
+        Ok((session, report))
     }
 
     /// Reads a listing from a file.

@@ -31,6 +31,9 @@ enum Command {
     Check {
         /// The listing (*.lst)
         file: String,
+        /// Read text pasted from a PDF, repairing it (the repairs go to stderr)
+        #[arg(long)]
+        lenient: bool,
     },
     /// Linearize at a time: Jacobian, eigenvalues, modes, and the stable time steps.
     Linearize(LinearizeArgs),
@@ -77,10 +80,21 @@ enum Command {
         #[command(flatten)]
         settings: SettingsArgs,
     },
+    /// Rebuild a clean listing from text pasted out of a PDF (the repairs go to stderr).
+    Fix {
+        /// The pasted text
+        file: String,
+        /// Write the clean listing here instead of stdout
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+    },
     /// Explore a model interactively (also `stockflow MODEL.lst`); reads a script from a pipe.
     Repl {
         /// The listing (*.lst)
         file: String,
+        /// Read text pasted from a PDF, repairing it (the repairs go to stderr)
+        #[arg(long)]
+        lenient: bool,
     },
     /// Plot a CSV output (ours or another tool's) into an SVG or PNG file.
     Plot {
@@ -238,6 +252,9 @@ struct RunArgs {
     /// Comma-separated variables to save (default: every level and auxiliary)
     #[arg(long, value_delimiter = ',', value_parser = trimmed)]
     vars: Option<Vec<String>>,
+    /// Read text pasted from a PDF, repairing it (the repairs go to stderr)
+    #[arg(long)]
+    lenient: bool,
     /// Print the work the run took on stderr: steps, rejected steps, rate evaluations, time
     #[arg(long)]
     stats: bool,
@@ -285,7 +302,7 @@ fn main() -> ExitCode {
     let worker = std::thread::Builder::new()
         .stack_size(STACK_BYTES)
         .spawn(move || match cli.command {
-            Command::Check { file } => check(&file),
+            Command::Check { file, lenient } => check(&file, lenient),
             Command::Run(args) => run(args),
             Command::Linearize(args) => linearize(args),
             Command::Test {
@@ -293,7 +310,8 @@ fn main() -> ExitCode {
                 bless,
                 tolerance,
             } => test(paths, bless, tolerance.tolerance()),
-            Command::Repl { file } => repl(&file),
+            Command::Repl { file, lenient } => repl(&file, lenient),
+            Command::Fix { file, output } => fix(&file, output.as_deref()),
             Command::Graph {
                 file,
                 format,
@@ -356,8 +374,18 @@ fn print_warnings(session: &Session) {
     }
 }
 
-fn check(file: &str) -> Outcome {
-    let session = Session::open(file)?;
+/// Opens a listing, or with `lenient` rebuilds one from pasted text (printing the repairs).
+fn open(file: &str, lenient: bool) -> Result<Session, Box<Failed>> {
+    if !lenient {
+        return Session::open(file);
+    }
+    let (session, report) = Session::open_lenient(file)?;
+    eprint!("{report}");
+    Ok(session)
+}
+
+fn check(file: &str, lenient: bool) -> Outcome {
+    let session = open(file, lenient)?;
     print_warnings(&session);
     let model = &session.model;
     let count = |kind| {
@@ -426,6 +454,35 @@ fn linearize(args: LinearizeArgs) -> Outcome {
     };
     print_stdout(&text);
     Ok(())
+}
+
+fn fix(file: &str, output: Option<&Path>) -> Outcome {
+    let text =
+        std::fs::read_to_string(file).map_err(|e| plain(format!("cannot read {file}: {e}")))?;
+    let fixed = stockflow::lenient::fix(&text);
+    eprint!("{}", fixed.report());
+    if !fixed.problems.is_empty() {
+        return Err(plain(format!(
+            "{} problems the paste cannot settle",
+            fixed.problems.len()
+        )));
+    }
+    match output {
+        Some(path) => {
+            let io_fail = |e: io::Error| plain(format!("cannot write {}: {e}", path.display()));
+            let atomic = AtomicFile::create(path).map_err(io_fail)?;
+            let mut w = atomic.writer().map_err(io_fail)?;
+            w.write_all(fixed.listing.as_bytes())
+                .and_then(|()| w.flush())
+                .map_err(io_fail)?;
+            drop(w);
+            atomic.commit().map_err(io_fail)
+        }
+        None => {
+            print_stdout(&fixed.listing);
+            Ok(())
+        }
+    }
 }
 
 fn graph(
@@ -502,11 +559,11 @@ fn loops(
 
 static CANCEL: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
-fn repl(file: &str) -> Outcome {
+fn repl(file: &str, lenient: bool) -> Outcome {
     use std::io::{BufRead, IsTerminal};
     use std::sync::atomic::Ordering;
     use stockflow::repl::Repl;
-    let session = Session::open(file)?;
+    let session = open(file, lenient)?;
     let mut repl = Repl::new(session);
     let mut cancel = |_: u64, _: u64| !CANCEL.load(Ordering::Relaxed);
     let mut failed = false;
@@ -680,7 +737,7 @@ fn print_stdout(text: &str) {
 }
 
 fn run(args: RunArgs) -> Outcome {
-    let session = Session::open(&args.file)?;
+    let session = open(&args.file, args.lenient)?;
     let request = args.settings.request(args.vars);
     if let Ok(Some(warning)) = session.stability_warning(&request) {
         eprintln!("{warning}");

@@ -298,7 +298,11 @@ impl Resolver<'_> {
 }
 
 /// Splits a flow expression into its signed top-level terms.
-fn split_terms<'e>(e: &'e ast::Expr, negative: bool, out: &mut Vec<(bool, &'e ast::Expr)>) {
+pub(crate) fn split_terms<'e>(
+    e: &'e ast::Expr,
+    negative: bool,
+    out: &mut Vec<(bool, &'e ast::Expr)>,
+) {
     use ast::{BinaryOp, UnaryOp};
     match &e.kind {
         ExprKind::Binary(BinaryOp::Add, a, b) => {
@@ -316,7 +320,7 @@ fn split_terms<'e>(e: &'e ast::Expr, negative: bool, out: &mut Vec<(bool, &'e as
 }
 
 /// Removes one `dt` factor from a product (`dt*E`, `E*dt`, `dt*E/F`, `-dt*E`).
-fn strip_dt(e: &ast::Expr) -> Option<ast::Expr> {
+pub(crate) fn strip_dt(e: &ast::Expr) -> Option<ast::Expr> {
     use ast::{BinaryOp, UnaryOp};
     let rebuild = |kind| Some(ast::Expr { kind, span: e.span });
     match &e.kind {

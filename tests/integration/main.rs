@@ -9,6 +9,7 @@ mod cli;
 mod failures;
 mod gallery;
 mod golden;
+mod lenient;
 mod library;
 mod reference;
 mod repl;

@@ -1,0 +1,491 @@
+//! The lenient reader: rebuilds a clean listing from text pasted out of a PDF (keywords that
+//! slipped, equations glued together, split operators, prose in between), reporting every
+//! repair. Rules: docs/lenient.md.
+
+use crate::model::build::{split_terms, strip_dt};
+use crate::syntax::ast::ExprKind;
+use crate::syntax::parse::parse_expr;
+use std::collections::HashMap;
+
+/// One repair, with the pasted line it came from (1-based).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Repair {
+    pub line: usize,
+    pub what: String,
+}
+
+/// What the reader made of the text.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fixed {
+    /// The clean listing: one equation per line, keyword first.
+    pub listing: String,
+    pub repairs: Vec<Repair>,
+    /// Problems no repair can settle (names defined nowhere, ambiguous levels).
+    pub problems: Vec<String>,
+}
+
+impl Fixed {
+    /// The repairs as a numbered report.
+    pub fn report(&self) -> String {
+        let mut out = String::new();
+        for (k, r) in self.repairs.iter().enumerate() {
+            out += &format!("{:>3}. line {}: {}\n", k + 1, r.line, r.what);
+        }
+        for p in &self.problems {
+            out += &format!("error: {p}\n");
+        }
+        out
+    }
+}
+
+const KEYWORDS: [&str; 4] = ["init", "flow", "aux", "const"];
+
+#[derive(Debug, Clone, PartialEq)]
+enum Kind {
+    Number,
+    Name,
+    Keyword,
+    Symbol,
+}
+
+#[derive(Debug, Clone)]
+struct Token {
+    kind: Kind,
+    text: String,
+    line: usize,
+    /// Whether whitespace came before it.
+    spaced: bool,
+}
+
+fn is_keyword(word: &str) -> bool {
+    KEYWORDS.iter().any(|k| k.eq_ignore_ascii_case(word))
+}
+
+/// A line of prose (or markup) among the equations: no `=`, and words no formula has.
+fn is_prose(line: &str) -> bool {
+    let trimmed = line.trim();
+    if trimmed.starts_with("```") {
+        return true;
+    }
+    if trimmed.contains('=') || trimmed.is_empty() {
+        return false;
+    }
+    let words: Vec<&str> = trimmed
+        .split(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
+        .filter(|w| !w.is_empty() && w.chars().next().is_some_and(|c| c.is_ascii_alphabetic()))
+        .filter(|w| !is_keyword(w))
+        .collect();
+    let lowercase = words
+        .iter()
+        .any(|w| w.len() > 2 && w.chars().any(|c| c.is_ascii_lowercase()));
+    let adjacent = trimmed
+        .split_whitespace()
+        .collect::<Vec<_>>()
+        .windows(2)
+        .any(|p| {
+            p.iter()
+                .all(|w| w.chars().all(|c| c.is_ascii_alphabetic()) && !is_keyword(w))
+        });
+    lowercase || adjacent
+}
+
+fn lex(text: &str, repairs: &mut Vec<Repair>) -> Vec<Token> {
+    let mut tokens = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let line_no = n + 1;
+        if is_prose(line) {
+            if !line.trim().is_empty() {
+                repairs.push(Repair {
+                    line: line_no,
+                    what: format!("prose line skipped: `{}`", line.trim()),
+                });
+            }
+            continue;
+        }
+        let line = line.split("//").next().unwrap_or("");
+        let chars: Vec<char> = line.chars().collect();
+        let mut i = 0;
+        let mut spaced = true;
+        while i < chars.len() {
+            let c = chars[i];
+            if c.is_whitespace() {
+                spaced = true;
+                i += 1;
+                continue;
+            }
+            let start = i;
+            let kind = if c.is_ascii_digit()
+                || (c == '.' && chars.get(i + 1).is_some_and(|d| d.is_ascii_digit()))
+            {
+                while i < chars.len() && (chars[i].is_ascii_digit() || chars[i] == '.') {
+                    i += 1;
+                }
+                let exponent = i < chars.len()
+                    && (chars[i] == 'e' || chars[i] == 'E')
+                    && chars.get(i + 1).is_some_and(|d| {
+                        d.is_ascii_digit()
+                            || ((*d == '+' || *d == '-')
+                                && chars.get(i + 2).is_some_and(|e| e.is_ascii_digit()))
+                    });
+                if exponent {
+                    i += 2;
+                    while i < chars.len() && chars[i].is_ascii_digit() {
+                        i += 1;
+                    }
+                }
+                Kind::Number
+            } else if c.is_ascii_alphabetic() || c == '_' {
+                while i < chars.len() && (chars[i].is_ascii_alphanumeric() || chars[i] == '_') {
+                    i += 1;
+                }
+                Kind::Name
+            } else {
+                i += 1;
+                Kind::Symbol
+            };
+            let text: String = chars[start..i].iter().collect();
+            let kind = if kind == Kind::Name && is_keyword(&text) {
+                Kind::Keyword
+            } else {
+                kind
+            };
+            if let (Some(prev), false) = (tokens.last(), spaced) {
+                let prev: &Token = prev;
+                if prev.kind == Kind::Number && matches!(kind, Kind::Name | Kind::Keyword) {
+                    repairs.push(Repair {
+                        line: line_no,
+                        what: format!(
+                            "split `{}{text}` into `{}` and `{text}`",
+                            prev.text, prev.text
+                        ),
+                    });
+                }
+            }
+            tokens.push(Token {
+                kind,
+                text,
+                line: line_no,
+                spaced,
+            });
+            spaced = false;
+        }
+    }
+    tokens
+}
+
+/// Names followed by `=` (a definition, not a comparison).
+fn defined(tokens: &[Token]) -> Vec<String> {
+    tokens
+        .windows(2)
+        .filter(|w| w[0].kind == Kind::Name && w[1].text == "=")
+        .map(|w| w[0].text.to_ascii_uppercase())
+        .collect()
+}
+
+/// `DALFA11DTflow` is `DALFA11DT` followed by `flow` when DALFA11DT is defined and the whole is not.
+fn split_glued_keywords(tokens: Vec<Token>, repairs: &mut Vec<Repair>) -> Vec<Token> {
+    let names = defined(&tokens);
+    let mut out = Vec::new();
+    for t in tokens {
+        let upper = t.text.to_ascii_uppercase();
+        let glued = (t.kind == Kind::Name && !names.contains(&upper))
+            .then(|| {
+                KEYWORDS.iter().find_map(|k| {
+                    let cut = upper.len().checked_sub(k.len())?;
+                    (cut > 0
+                        && upper[cut..].eq_ignore_ascii_case(k)
+                        && names.contains(&upper[..cut].to_string()))
+                    .then_some(cut)
+                })
+            })
+            .flatten();
+        match glued {
+            Some(cut) => {
+                repairs.push(Repair {
+                    line: t.line,
+                    what: format!(
+                        "split `{}` into `{}` and the keyword `{}`",
+                        t.text,
+                        &t.text[..cut],
+                        &t.text[cut..]
+                    ),
+                });
+                out.push(Token {
+                    text: t.text[..cut].to_string(),
+                    ..t.clone()
+                });
+                out.push(Token {
+                    kind: Kind::Keyword,
+                    text: t.text[cut..].to_string(),
+                    spaced: false,
+                    ..t
+                });
+            }
+            None => out.push(t),
+        }
+    }
+    out
+}
+
+/// `> =`, `< =` and `< >` become one operator.
+fn join_operators(tokens: Vec<Token>, repairs: &mut Vec<Repair>) -> Vec<Token> {
+    let mut out: Vec<Token> = Vec::new();
+    for t in tokens {
+        if let Some(prev) = out.last_mut()
+            && ((prev.text == ">" || prev.text == "<") && t.text == "="
+                || prev.text == "<" && t.text == ">")
+        {
+            if t.spaced {
+                repairs.push(Repair {
+                    line: t.line,
+                    what: format!(
+                        "joined `{} {}` into `{}{}`",
+                        prev.text, t.text, prev.text, t.text
+                    ),
+                });
+            }
+            prev.text.push_str(&t.text);
+            continue;
+        }
+        out.push(t);
+    }
+    out
+}
+
+/// One equation as found: its name, right side and the keyword that stood before it.
+struct Found {
+    name: String,
+    line: usize,
+    rhs: Vec<Token>,
+    keyword: Option<String>,
+}
+
+fn operand_end(t: &Token) -> bool {
+    matches!(t.kind, Kind::Number | Kind::Name) || t.text == ")" || t.text == "]" || t.text == "}"
+}
+
+/// Splits the token stream at every `NAME =` that starts an equation (after an operand, or at
+/// the start), dropping keywords wherever they float.
+fn equations(tokens: &[Token], repairs: &mut Vec<Repair>) -> Vec<Found> {
+    let mut found: Vec<Found> = Vec::new();
+    let mut last_keyword: Option<String> = None;
+    let mut previous: Option<&Token> = None;
+    let mut i = 0;
+    while i < tokens.len() {
+        let t = &tokens[i];
+        if t.kind == Kind::Keyword {
+            let inside = found.last().is_some_and(|f| !f.rhs.is_empty())
+                && previous.is_some_and(|p| !operand_end(p))
+                || tokens.get(i + 1).is_some_and(|n| n.text == "(");
+            if inside {
+                repairs.push(Repair {
+                    line: t.line,
+                    what: format!("keyword `{}` inside an expression removed", t.text),
+                });
+            }
+            last_keyword = Some(t.text.to_ascii_lowercase());
+            i += 1;
+            continue;
+        }
+        let starts = t.kind == Kind::Name
+            && tokens.get(i + 1).is_some_and(|n| n.text == "=")
+            && previous.is_none_or(operand_end);
+        if starts {
+            found.push(Found {
+                name: t.text.clone(),
+                line: t.line,
+                rhs: Vec::new(),
+                keyword: last_keyword.take(),
+            });
+            previous = tokens.get(i + 1);
+            i += 2;
+            continue;
+        }
+        if let Some(f) = found.last_mut() {
+            f.rhs.push(t.clone());
+        }
+        previous = Some(t);
+        i += 1;
+    }
+    found
+}
+
+/// The right side as canonical text.
+fn text_of(tokens: &[Token]) -> String {
+    let mut out = String::new();
+    for t in tokens {
+        match t.text.as_str() {
+            "," => out.push_str(", "),
+            "=" | "<>" | "<=" | ">=" | "<" | ">" => out.push_str(&format!(" {} ", t.text)),
+            word if t.kind == Kind::Name
+                && (word.eq_ignore_ascii_case("and") || word.eq_ignore_ascii_case("or")) =>
+            {
+                out.push_str(&format!(" {word} "))
+            }
+            word if word.eq_ignore_ascii_case("not") => out.push_str("NOT "),
+            _ => out.push_str(&t.text),
+        }
+    }
+    out.trim().to_string()
+}
+
+fn is_dt_sum(rhs: &str) -> bool {
+    let Ok(e) = parse_expr(rhs) else { return false };
+    let mut terms = Vec::new();
+    split_terms(&e, false, &mut terms);
+    !terms.is_empty() && terms.iter().all(|(_, t)| strip_dt(t).is_some())
+}
+
+fn is_numeric(rhs: &str) -> bool {
+    fn numbers_only(e: &crate::syntax::ast::Expr) -> bool {
+        match &e.kind {
+            ExprKind::Number(_) => true,
+            ExprKind::Unary(_, a) => numbers_only(a),
+            ExprKind::Binary(_, a, b) => numbers_only(a) && numbers_only(b),
+            _ => false,
+        }
+    }
+    parse_expr(rhs).is_ok_and(|e| numbers_only(&e))
+}
+
+/// Rebuilds a clean listing from pasted text.
+pub fn fix(text: &str) -> Fixed {
+    let mut repairs = Vec::new();
+    let tokens = lex(text, &mut repairs);
+    let tokens = split_glued_keywords(tokens, &mut repairs);
+    let tokens = join_operators(tokens, &mut repairs);
+    let found = equations(&tokens, &mut repairs);
+    let mut by_name: HashMap<String, Vec<usize>> = HashMap::new();
+    for (i, f) in found.iter().enumerate() {
+        by_name
+            .entry(f.name.to_ascii_uppercase())
+            .or_default()
+            .push(i);
+    }
+    let rhs: Vec<String> = found.iter().map(|f| text_of(&f.rhs)).collect();
+    let mut kinds = vec![""; found.len()];
+    let mut problems = Vec::new();
+    for (i, f) in found.iter().enumerate() {
+        let same = &by_name[&f.name.to_ascii_uppercase()];
+        kinds[i] = match same.len() {
+            1 if is_dt_sum(&rhs[i]) => {
+                problems.push(format!(
+                    "`{}` has a flow (line {}) but no initial value: add `init {} = ...`",
+                    f.name, f.line, f.name
+                ));
+                "flow"
+            }
+            1 if is_numeric(&rhs[i]) => "const",
+            1 => "aux",
+            _ => {
+                let flows: Vec<usize> = same
+                    .iter()
+                    .copied()
+                    .filter(|&j| is_dt_sum(&rhs[j]))
+                    .collect();
+                match flows.as_slice() {
+                    [flow] if same.len() == 2 => {
+                        if *flow == i {
+                            "flow"
+                        } else {
+                            "init"
+                        }
+                    }
+                    _ => {
+                        if same[0] == i {
+                            repairs.push(Repair {
+                                line: f.line,
+                                what: format!("`{}` has {} equations and no single flow among them: taken in order as init, then flow", f.name, same.len()),
+                            });
+                        }
+                        if same[0] == i { "init" } else { "flow" }
+                    }
+                }
+            }
+        };
+        if f.keyword.as_deref() != Some(kinds[i]) {
+            let stood = f.keyword.as_deref().map_or("no keyword".to_string(), |k| {
+                format!("the keyword there was `{k}`")
+            });
+            repairs.push(Repair {
+                line: f.line,
+                what: format!("`{} = {}` read as `{}` ({stood})", f.name, rhs[i], kinds[i]),
+            });
+        }
+    }
+    problems.extend(undefined(&found));
+    repairs.sort_by_key(|r| r.line);
+    Fixed {
+        listing: canonical(&found, &rhs, &kinds),
+        repairs,
+        problems,
+    }
+}
+
+/// Levels (init then flow) in order of first appearance, then auxiliaries, then constants.
+fn canonical(found: &[Found], rhs: &[String], kinds: &[&str]) -> String {
+    let mut out = String::new();
+    let mut done = vec![false; found.len()];
+    for i in 0..found.len() {
+        if done[i] || !matches!(kinds[i], "init" | "flow") {
+            continue;
+        }
+        let key = found[i].name.to_ascii_uppercase();
+        for wanted in ["init", "flow"] {
+            for j in 0..found.len() {
+                if !done[j] && kinds[j] == wanted && found[j].name.eq_ignore_ascii_case(&key) {
+                    out += &format!("{wanted} {} = {}\n", found[j].name, rhs[j]);
+                    done[j] = true;
+                }
+            }
+        }
+    }
+    for wanted in ["aux", "const"] {
+        for i in 0..found.len() {
+            if kinds[i] == wanted {
+                out += &format!("{wanted} {} = {}\n", found[i].name, rhs[i]);
+            }
+        }
+    }
+    out
+}
+
+/// Names used but defined nowhere: the paste lost them.
+fn undefined(found: &[Found]) -> Vec<String> {
+    let defined: Vec<String> = found.iter().map(|f| f.name.to_ascii_uppercase()).collect();
+    let mut users: Vec<(String, Vec<String>)> = Vec::new();
+    for f in found {
+        for t in &f.rhs {
+            let upper = t.text.to_ascii_uppercase();
+            let known = defined.contains(&upper)
+                || crate::builtins::Builtin::lookup(&upper).is_some()
+                || crate::model::Reserved::lookup(&upper).is_some()
+                || upper == "PI"
+                || ["AND", "OR", "NOT"].contains(&upper.as_str());
+            if t.kind == Kind::Name && !known {
+                match users
+                    .iter_mut()
+                    .find(|(n, _)| n.eq_ignore_ascii_case(&t.text))
+                {
+                    Some((_, who)) if !who.contains(&f.name) => who.push(f.name.clone()),
+                    Some(_) => {}
+                    None => users.push((t.text.clone(), vec![f.name.clone()])),
+                }
+            }
+        }
+    }
+    users
+        .into_iter()
+        .map(|(name, who)| {
+            format!("`{name}` is used by {} but defined nowhere (the paste may have lost it): add a line such as `const {name} = ...`", who.join(", "))
+        })
+        .collect()
+}
+
+/// Whether strict reading failed on text that the lenient reader would repair.
+pub fn looks_scrambled(text: &str) -> bool {
+    let fixed = fix(text);
+    fixed.repairs.iter().any(|r| {
+        r.what.starts_with("split") || r.what.starts_with("keyword") || r.what.contains("read as")
+    })
+}
