@@ -89,10 +89,20 @@ fn is_prose(line: &str) -> bool {
     lowercase || adjacent
 }
 
+/// `settings` lines are stockflow's own, never scrambled: they pass through as they are.
+fn is_settings(line: &str) -> bool {
+    line.trim_start()
+        .get(..8)
+        .is_some_and(|w| w.eq_ignore_ascii_case("settings"))
+}
+
 fn lex(text: &str, repairs: &mut Vec<Repair>) -> Vec<Token> {
     let mut tokens = Vec::new();
     for (n, line) in text.lines().enumerate() {
         let line_no = n + 1;
+        if is_settings(line) {
+            continue;
+        }
         if is_prose(line) {
             if !line.trim().is_empty() {
                 repairs.push(Repair {
@@ -415,8 +425,13 @@ pub fn fix(text: &str) -> Fixed {
     }
     problems.extend(undefined(&found));
     repairs.sort_by_key(|r| r.line);
+    let settings: String = text
+        .lines()
+        .filter(|l| is_settings(l))
+        .map(|l| format!("{}\n", l.trim()))
+        .collect();
     Fixed {
-        listing: canonical(&found, &rhs, &kinds),
+        listing: settings + &canonical(&found, &rhs, &kinds),
         repairs,
         problems,
     }
@@ -482,10 +497,14 @@ fn undefined(found: &[Found]) -> Vec<String> {
         .collect()
 }
 
-/// Whether strict reading failed on text that the lenient reader would repair.
+/// Whether strict reading failed on text that the lenient reader would repair: glued tokens,
+/// or keywords out of place more than once (one stray keyword is a typo).
 pub fn looks_scrambled(text: &str) -> bool {
-    let fixed = fix(text);
-    fixed.repairs.iter().any(|r| {
-        r.what.starts_with("split") || r.what.starts_with("keyword") || r.what.contains("read as")
-    })
+    let repairs = fix(text).repairs;
+    let glued = repairs.iter().any(|r| r.what.starts_with("split"));
+    let misplaced = repairs
+        .iter()
+        .filter(|r| r.what.starts_with("keyword") || r.what.contains("the keyword there was"))
+        .count();
+    glued || misplaced >= 2
 }
