@@ -2,7 +2,6 @@
 
 use crate::support::*;
 use nalgebra::DMatrix;
-use std::process::Command;
 use stockflow::RunRequest;
 use stockflow::analysis::{self, modes};
 use stockflow::model::Method;
@@ -101,14 +100,6 @@ fn euler_on_the_ship_is_stable_below_about_a_hundredth() {
         .limit
         .unwrap();
     assert!(rk4 > largest);
-}
-
-fn stockflow(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_stockflow"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .unwrap()
 }
 
 #[test]

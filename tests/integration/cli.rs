@@ -1,15 +1,7 @@
 //! The `stockflow` binary: exit codes, flags and atomic output files.
 
-use crate::support::root;
-use std::process::{Command, Output};
-
-fn stockflow(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_stockflow"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .unwrap()
-}
+use crate::support::stockflow;
+use std::process::Output;
 
 fn stdout(o: &Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()

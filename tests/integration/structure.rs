@@ -93,14 +93,6 @@ fn the_ship_has_the_papers_feedback_loops() {
     assert_eq!(loops.len(), 12);
 }
 
-fn stockflow(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_stockflow"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .unwrap()
-}
-
 #[test]
 fn dot_output_renders_with_graphviz() {
     let out = stockflow(&["graph", "models/ship_autopilot.lst"]);

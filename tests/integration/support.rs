@@ -7,6 +7,15 @@ use stockflow::report::Source;
 use stockflow::sim::SettingsOverride;
 use stockflow::{RunRequest, Session};
 
+/// Runs the `stockflow` binary in the repository root.
+pub fn stockflow(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_stockflow"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .unwrap()
+}
+
 /// The environment switch that rewrites golden files from the current output.
 pub const BLESS: &str = "STOCKFLOW_BLESS";
 pub const REGENERATE: &str = "STOCKFLOW_BLESS=1 cargo test --test integration";
