@@ -424,6 +424,25 @@ pub fn fix(text: &str) -> Fixed {
         }
     }
     problems.extend(undefined(&found));
+    if found.is_empty() && text.lines().any(|l| !l.trim().is_empty() && !is_prose(l)) {
+        problems.push("no equations found: nothing of the form `NAME = expression`".into());
+    }
+    if let Some(first) = tokens.iter().find(|t| t.kind != Kind::Keyword)
+        && found
+            .first()
+            .is_none_or(|f| first.line < f.line || (first.line == f.line && first.text != f.name))
+        && found
+            .first()
+            .is_some_and(|f| !f.name.eq_ignore_ascii_case(&first.text))
+    {
+        repairs.push(Repair {
+            line: first.line,
+            what: format!(
+                "text before the first equation ignored, from `{}`",
+                first.text
+            ),
+        });
+    }
     repairs.sort_by_key(|r| r.line);
     let settings: String = text
         .lines()

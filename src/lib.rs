@@ -88,6 +88,14 @@ impl Failed {
     pub fn render(&self) -> String {
         self.failure.render(&self.source)
     }
+
+    /// The listing the failure is reported against, for text that exists only in memory.
+    pub fn listing_text_note(&self) -> String {
+        format!(
+            "the rebuilt listing, which these errors refer to:\n{}\n",
+            self.source.text
+        )
+    }
 }
 
 /// A listing read and built: the starting point of `check`, `run` and the REPL.

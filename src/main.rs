@@ -467,6 +467,13 @@ fn fix(file: &str, output: Option<&Path>) -> Outcome {
             fixed.problems.len()
         )));
     }
+    // The rebuilt listing must build; otherwise the errors say why, against it.
+    let rebuilt =
+        stockflow::report::Source::new(format!("{file} (repaired)"), fixed.listing.clone());
+    if let Err(failed) = Session::compile(rebuilt) {
+        eprint!("{}", failed.listing_text_note());
+        return Err(failed);
+    }
     match output {
         Some(path) => {
             let io_fail = |e: io::Error| plain(format!("cannot write {}: {e}", path.display()));
@@ -656,6 +663,9 @@ fn test(paths: Vec<PathBuf>, bless: bool, tolerance: Tolerance) -> Outcome {
         paths
     };
     let models = regress::find_models(&paths).map_err(plain)?;
+    if models.is_empty() {
+        return Err(plain("no models (*.lst) found there".into()));
+    }
     let (mut passed, mut failed, mut without) = (0, 0, 0);
     let mut out = String::new();
     for model in &models {
@@ -881,16 +891,36 @@ fn write_table(table: &Table, path: &Path) -> io::Result<()> {
 
 /// Draws into a temporary file beside `path` and moves it into place.
 fn draw(curves: &Curves, path: &Path, options: &PlotOptions) -> Result<(), Box<Failed>> {
-    let file = AtomicFile::create(path)
-        .map_err(|e| plain(format!("cannot write {}: {e}", path.display())))?;
+    let extension = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    if !matches!(extension.as_deref(), Some("svg" | "png")) {
+        return Err(plain(format!(
+            "{}: a plot is an .svg or a .png file",
+            path.display()
+        )));
+    }
+    // Errors name the user's file, not the temporary one beside it.
+    let cannot = |e: io::Error| {
+        plain(format!(
+            "cannot write {}: {}",
+            path.display(),
+            io::Error::from(e.kind())
+        ))
+    };
+    let file = AtomicFile::create(path).map_err(cannot)?;
     // plotters picks the backend from the extension, so the temporary file keeps it.
     let temp = file
         .temp_path()
         .with_extension(path.extension().unwrap_or_default());
-    stockflow::output::plot::plot(curves, &temp, options).map_err(plain)?;
-    std::fs::rename(&temp, file.temp_path()).map_err(|e| plain(e.to_string()))?;
-    file.commit()
-        .map_err(|e| plain(format!("cannot write {}: {e}", path.display())))
+    let drawn = stockflow::output::plot::plot(curves, &temp, options);
+    if let Err(e) = drawn {
+        let _ = std::fs::remove_file(&temp);
+        return Err(plain(e));
+    }
+    std::fs::rename(&temp, file.temp_path()).map_err(cannot)?;
+    file.commit().map_err(cannot)
 }
 
 fn plot_csv(result: &Path, output: &Path, vars: Option<Vec<String>>, args: &FigureArgs) -> Outcome {

@@ -100,7 +100,9 @@ pub fn bless(model: &Path) -> Outcome {
         model.display()
     );
     let previous = std::fs::read_to_string(&path).ok();
-    if previous.as_deref() == Some(text.as_str()) {
+    // The first comment line names the path as typed; only the rest is the golden output.
+    let body = |t: &str| t.split_once('\n').map(|(_, rest)| rest.to_string());
+    if previous.as_deref().and_then(body) == body(&text) {
         return Outcome::Unchanged;
     }
     if let Err(e) = std::fs::write(&path, text) {

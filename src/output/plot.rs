@@ -49,6 +49,29 @@ pub fn plot(curves: &Curves, path: &Path, options: &PlotOptions) -> Result<(), S
     if curves.names.is_empty() || curves.times.is_empty() {
         return Err("nothing to plot: no variables or no rows".into());
     }
+    let panels = if options.overlay {
+        1
+    } else {
+        curves.names.len()
+    } as u32;
+    if options.width < 120 || options.height < 80 * panels {
+        return Err(format!(
+            "a {}x{} figure is too small for {panels} panel(s): at least 120 wide and 80 high per panel",
+            options.width, options.height
+        ));
+    }
+    let all = curves
+        .values
+        .iter()
+        .flatten()
+        .copied()
+        .chain(curves.times.iter().copied());
+    let (lo, hi) = all
+        .filter(|v| v.is_finite())
+        .fold((0.0_f64, 0.0_f64), |(l, h), v| (l.min(v), h.max(v)));
+    if !(hi - lo).is_finite() || hi.abs() > 1e300 || lo.abs() > 1e300 {
+        return Err("the values are too large to plot (beyond 1e300)".into());
+    }
     register_font();
     let size = (options.width, options.height);
     let extension = path

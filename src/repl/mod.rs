@@ -431,8 +431,14 @@ impl Repl {
     }
 
     fn table(&self, args: &str) -> Reply {
-        let (names, options) = split_options(args);
+        let (names, options) = match split_options(args, &["every"]) {
+            Ok(x) => x,
+            Err(reply) => return reply,
+        };
         let every = options.iter().find(|(k, _)| *k == "every").map(|(_, v)| *v);
+        if every.is_some_and(|e| e.is_nan() || e <= 0.0) {
+            return Reply::error("error: every= needs a positive time\n".into());
+        }
         let (table, columns) = match self.last_run().and_then(|t| Ok((t, self.columns(&names)?))) {
             Ok(x) => x,
             Err(reply) => return reply,
@@ -445,8 +451,11 @@ impl Repl {
         out.push('\n');
         for (t, row) in table.times.iter().zip(&table.rows) {
             if let Some(every) = every {
+                // A row is kept when its time is a whole number of `every` from the start.
                 let k = (t - table.times[0]) / every;
-                if (k - k.round()).abs() > 1e-9 {
+                if (k - k.round()).abs() > 1e-6 * k.abs().clamp(1.0, 1e6)
+                    && every > spacing(&table.times)
+                {
                     continue;
                 }
             }
@@ -460,7 +469,10 @@ impl Repl {
     }
 
     fn plot(&self, args: &str) -> Reply {
-        let (names, options) = split_options(args);
+        let (names, options) = match split_options(args, &["from", "to"]) {
+            Ok(x) => x,
+            Err(reply) => return reply,
+        };
         let option = |key: &str| options.iter().find(|(k, _)| *k == key).map(|(_, v)| *v);
         let (table, columns) = match self.last_run().and_then(|t| Ok((t, self.columns(&names)?))) {
             Ok(x) => x,
@@ -589,14 +601,25 @@ impl Repl {
             text.push('\n');
         }
         text.push_str(&typed);
-        let path = self.session.source.path.clone();
+        // The model now lives in memory: its messages say so, since lines no longer match
+        // the file.
+        let path = self
+            .session
+            .source
+            .path
+            .trim_end_matches(" (with typed equations)")
+            .to_string()
+            + " (with typed equations)";
         match Session::compile(Source::new(path, text)) {
             Ok(session) => {
-                let verb = if redefined { "redefined" } else { "added" };
-                self.replace(
-                    session,
-                    format!("{verb} {} (`run` to see it)\n", names.join(", ")),
-                )
+                let what = if names.is_empty() {
+                    "settings line added (settings given to `run` still take precedence)"
+                        .to_string()
+                } else {
+                    let verb = if redefined { "redefined" } else { "added" };
+                    format!("{verb} {}", names.join(", "))
+                };
+                self.replace(session, format!("{what} (`run` to see it)\n"))
             }
             Err(failed) => Reply::error(failed.render() + "the previous model stays in force\n"),
         }
@@ -670,6 +693,14 @@ fn collect_names(e: &crate::syntax::ast::Expr, out: &mut Vec<(crate::diagnostic:
     }
 }
 
+/// The smallest interval between saved rows.
+fn spacing(times: &[f64]) -> f64 {
+    times
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .fold(f64::INFINITY, f64::min)
+}
+
 fn list(names: &[String]) -> String {
     if names.is_empty() {
         "none".into()
@@ -678,17 +709,36 @@ fn list(names: &[String]) -> String {
     }
 }
 
-/// Splits `A B key=1` into the names and the numeric options.
-fn split_options(args: &str) -> (Vec<&str>, Vec<(&str, f64)>) {
+/// Variable names and numeric options of a command.
+type Arguments<'a> = (Vec<&'a str>, Vec<(&'a str, f64)>);
+
+/// Splits `A B key=1` into the names and the numeric options (at least one name).
+fn split_options<'a>(args: &'a str, keys: &[&str]) -> Result<Arguments<'a>, Reply> {
     let mut names = Vec::new();
     let mut options = Vec::new();
     for word in args.split_whitespace() {
-        match word.split_once('=').map(|(k, v)| (k, v.parse::<f64>())) {
-            Some((k, Ok(v))) => options.push((k, v)),
-            _ => names.push(word),
+        match word.split_once('=') {
+            Some((k, v)) if keys.contains(&k) => match v.parse::<f64>() {
+                Ok(x) => options.push((k, x)),
+                Err(_) => {
+                    return Err(Reply::error(format!(
+                        "error: `{v}` is not a number (in `{word}`)\n"
+                    )));
+                }
+            },
+            Some((k, _)) => {
+                return Err(Reply::error(format!(
+                    "error: unknown option `{k}`: {}\n",
+                    keys.join(", ")
+                )));
+            }
+            None => names.push(word),
         }
     }
-    (names, options)
+    if names.is_empty() {
+        return Err(Reply::error("error: name at least one variable\n".into()));
+    }
+    Ok((names, options))
 }
 
 fn write_csv(table: &Table, columns: &[usize], path: &str) -> io::Result<()> {

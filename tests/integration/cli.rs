@@ -327,3 +327,69 @@ fn plot_draws_an_existing_csv() {
         stderr(&out)
     );
 }
+
+#[test]
+fn plots_refuse_what_they_cannot_draw() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("huge.csv");
+    std::fs::write(&csv, "time,X\n0,1e300\n1,-1.7e308\n").unwrap();
+    let svg = dir.path().join("h.svg");
+    let out = stockflow(&["plot", csv.to_str().unwrap(), "-o", svg.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        stderr(&out).contains("too large to plot"),
+        "{}",
+        stderr(&out)
+    );
+    let png = dir.path().join("b.png");
+    let out = stockflow(&[
+        "plot",
+        "models/bathtub.golden.csv",
+        "-o",
+        png.to_str().unwrap(),
+        "--size",
+        "16x16",
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(stderr(&out).contains("too small"), "{}", stderr(&out));
+    let out = stockflow(&["plot", "models/bathtub.golden.csv", "-o", "figure.jpg"]);
+    assert!(
+        stderr(&out).contains("figure.jpg: a plot is an .svg or a .png file"),
+        "{}",
+        stderr(&out)
+    );
+    assert_eq!(
+        std::fs::read_dir(dir.path()).unwrap().count(),
+        1,
+        "no temporary files left"
+    );
+}
+
+#[test]
+fn fix_refuses_a_listing_it_cannot_make_whole() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("bad.txt");
+    std::fs::write(&path, "A = B\nB = A\n").unwrap();
+    let out = stockflow(&["fix", path.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        stderr(&out).contains("circular definition"),
+        "{}",
+        stderr(&out)
+    );
+    std::fs::write(&path, "init\nflow\naux\n").unwrap();
+    let out = stockflow(&["fix", path.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        stderr(&out).contains("no equations found"),
+        "{}",
+        stderr(&out)
+    );
+}
+
+#[test]
+fn test_needs_models_to_test() {
+    let out = stockflow(&["test", "models/bathtub.golden.csv"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(stderr(&out).contains("no models (*.lst) found"));
+}
