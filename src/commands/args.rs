@@ -1,0 +1,175 @@
+//! The command line's argument groups and value parsers, shared by the commands.
+
+use std::path::PathBuf;
+use stockflow::RunRequest;
+use stockflow::compare::Tolerance;
+use stockflow::model::Method;
+use stockflow::output::plot::PlotOptions;
+use stockflow::sim::SettingsOverride;
+
+#[derive(clap::Args)]
+pub(crate) struct FigureArgs {
+    /// All variables in one panel with a legend, instead of one panel each
+    #[arg(long)]
+    pub(crate) overlay: bool,
+    /// The figure's size in pixels, WIDTHxHEIGHT (default: 1000 wide, 220 per panel)
+    #[arg(long, value_parser = parse_size)]
+    pub(crate) size: Option<(u32, u32)>,
+}
+
+impl FigureArgs {
+    pub(crate) fn options(&self, title: String, panels: usize) -> PlotOptions {
+        let (width, height) = self
+            .size
+            .unwrap_or_else(|| stockflow::output::plot::default_size(panels, self.overlay));
+        PlotOptions {
+            title,
+            overlay: self.overlay,
+            width,
+            height,
+        }
+    }
+}
+
+pub(crate) fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .ok_or("expected WIDTHxHEIGHT, e.g. 1000x600")?;
+    let dimension = |d: &str| {
+        d.trim()
+            .parse::<u32>()
+            .ok()
+            .filter(|&d| (16..=20_000).contains(&d))
+            .ok_or(format!("`{d}` is not a size from 16 to 20000 pixels"))
+    };
+    Ok((dimension(w)?, dimension(h)?))
+}
+
+#[derive(clap::Args)]
+pub(crate) struct ToleranceArgs {
+    /// Relative tolerance of the comparison
+    #[arg(long, default_value_t = Tolerance::DEFAULT.rtol)]
+    pub(crate) rtol: f64,
+    /// Absolute tolerance of the comparison
+    #[arg(long, default_value_t = Tolerance::DEFAULT.atol)]
+    pub(crate) atol: f64,
+}
+
+impl ToleranceArgs {
+    pub(crate) fn tolerance(&self) -> Tolerance {
+        Tolerance {
+            rtol: self.rtol,
+            atol: self.atol,
+        }
+    }
+}
+
+#[derive(clap::Args)]
+#[command(allow_negative_numbers = true)]
+pub(crate) struct LinearizeArgs {
+    /// The listing (*.lst)
+    pub(crate) file: String,
+    /// The time to linearize at, a step of the run (default: the start time)
+    #[arg(long, allow_hyphen_values = true)]
+    pub(crate) at: Option<f64>,
+    #[command(flatten)]
+    pub(crate) settings: SettingsArgs,
+    /// table (for people), csv (the modes) or json (everything, the Jacobian included)
+    #[arg(long, default_value = "table", value_parser = ["table", "csv", "json"])]
+    pub(crate) format: String,
+}
+
+/// The run settings that every command that simulates accepts.
+#[derive(clap::Args)]
+pub(crate) struct SettingsArgs {
+    #[arg(long, allow_hyphen_values = true)]
+    pub(crate) start: Option<f64>,
+    #[arg(long, allow_hyphen_values = true)]
+    pub(crate) stop: Option<f64>,
+    #[arg(long, allow_hyphen_values = true)]
+    pub(crate) dt: Option<f64>,
+    /// euler, rk2 (Heun), rk4, rk45 (adaptive Dormand-Prince) or ros2 (implicit, for stiff models)
+    #[arg(long, value_parser = parse_method)]
+    pub(crate) method: Option<Method>,
+    /// Time between saved rows (a multiple of dt)
+    #[arg(long, allow_hyphen_values = true)]
+    pub(crate) save_every: Option<f64>,
+    /// Seed for the noise functions (RANDOM, NORMAL) that give no seed of their own
+    #[arg(long)]
+    pub(crate) seed: Option<u64>,
+    /// rk45's relative error tolerance per step (default 1e-6)
+    #[arg(long, allow_hyphen_values = true)]
+    pub(crate) rtol: Option<f64>,
+    /// rk45's absolute error tolerance per step (default 1e-9)
+    #[arg(long, allow_hyphen_values = true)]
+    pub(crate) atol: Option<f64>,
+    /// Override a const or a level's initial value: NAME=VALUE (repeatable)
+    #[arg(long, value_parser = parse_assignment)]
+    pub(crate) set: Vec<(String, f64)>,
+}
+
+impl SettingsArgs {
+    pub(crate) fn request(self, vars: Option<Vec<String>>) -> RunRequest {
+        RunRequest {
+            settings: SettingsOverride {
+                start: self.start,
+                stop: self.stop,
+                dt: self.dt,
+                method: self.method,
+                save_every: self.save_every,
+                seed: self.seed,
+                rtol: self.rtol,
+                atol: self.atol,
+            },
+            set: self.set,
+            vars,
+        }
+    }
+}
+
+#[derive(clap::Args)]
+#[command(allow_negative_numbers = true)]
+pub(crate) struct RunArgs {
+    /// The listing (*.lst)
+    pub(crate) file: String,
+    /// Write CSV to this file (replaced atomically, only when the run succeeds)
+    #[arg(short, long)]
+    pub(crate) output: Option<PathBuf>,
+    /// Comma-separated variables to save (default: every level and auxiliary)
+    #[arg(long, value_delimiter = ',', value_parser = trimmed)]
+    pub(crate) vars: Option<Vec<String>>,
+    /// Read text pasted from a PDF, repairing it (the repairs go to stderr)
+    #[arg(long)]
+    pub(crate) lenient: bool,
+    /// Print the work the run took on stderr: steps, rejected steps, rate evaluations, time
+    #[arg(long)]
+    pub(crate) stats: bool,
+    /// Draw the run into FILE.svg or FILE.png (CSV then goes only to -o, if given)
+    #[arg(long)]
+    pub(crate) plot: Option<PathBuf>,
+    #[command(flatten)]
+    pub(crate) figure: FigureArgs,
+    #[command(flatten)]
+    pub(crate) settings: SettingsArgs,
+}
+
+pub(crate) fn trimmed(s: &str) -> Result<String, String> {
+    Ok(s.trim().to_string())
+}
+
+pub(crate) fn parse_method(s: &str) -> Result<Method, String> {
+    Method::parse(s).ok_or_else(|| format!("expected one of {}", Method::NAMES.join(", ")))
+}
+
+pub(crate) fn parse_assignment(s: &str) -> Result<(String, f64), String> {
+    let (name, value) = s
+        .split_once('=')
+        .ok_or_else(|| "expected NAME=VALUE".to_string())?;
+    let value: f64 = value
+        .trim()
+        .parse()
+        .ok()
+        .filter(|v: &f64| v.is_finite())
+        .ok_or_else(|| format!("`{}` is not a finite number", value.trim()))?;
+    Ok((name.trim().to_string(), value))
+}

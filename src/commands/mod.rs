@@ -1,0 +1,600 @@
+//! What each command does: reading the listing, calling the library, writing the results.
+
+pub(crate) mod args;
+
+use args::*;
+use std::io::{self, Write};
+use std::path::{Path, PathBuf};
+use stockflow::compare::{Series, Tolerance};
+use stockflow::output::plot::{Curves, PlotOptions};
+use stockflow::output::{AtomicFile, CsvSink, Sink, Table};
+use stockflow::sim::Stats;
+use stockflow::{Failed, Failure, RunRequest, Session};
+
+pub(crate) type Outcome = Result<(), Box<Failed>>;
+
+pub(crate) fn print_warnings(session: &Session) {
+    if !session.warnings.is_empty() {
+        eprint!("{}", session.source.render_all(&session.warnings));
+    }
+}
+
+/// Opens a listing, or with `lenient` rebuilds one from pasted text (printing the repairs).
+pub(crate) fn open(file: &str, lenient: bool) -> Result<Session, Box<Failed>> {
+    if !lenient {
+        return Session::open(file);
+    }
+    let (session, report) = Session::open_lenient(file)?;
+    eprint!("{report}");
+    Ok(session)
+}
+
+pub(crate) fn check(file: &str, lenient: bool) -> Outcome {
+    let session = open(file, lenient)?;
+    print_warnings(&session);
+    let model = &session.model;
+    let count = |kind| {
+        model
+            .listed()
+            .filter(|&v| model.vars[v].kind == kind)
+            .count()
+    };
+    use stockflow::model::VarKind::*;
+    let mut lines = format!(
+        "{file}: ok: {} levels, {} auxiliaries, {} constants\n",
+        count(Level),
+        count(Aux),
+        count(Const)
+    );
+    let stages: Vec<&str> = model
+        .levels()
+        .filter(|&v| model.vars[v].origin.is_some())
+        .map(|v| model.vars[v].name.as_str())
+        .collect();
+    if !stages.is_empty() {
+        lines += &format!(
+            "hidden levels (delays, smoothing, TREND): {}\n",
+            stages.join(", ")
+        );
+    }
+    if !model.hidden.is_empty() {
+        let states: Vec<String> = (0..model.hidden.len())
+            .map(|h| model.describe(stockflow::model::Ref::Hidden(h)))
+            .collect();
+        lines += &format!("once-per-step states: {}\n", states.join(", "));
+    }
+    match session.stability_warning(&RunRequest::default()) {
+        Ok(Some(warning)) => eprintln!("{warning}"),
+        Ok(None) => {}
+        Err(reason) => lines += &format!("stability check skipped: {reason}\n"),
+    }
+    let summary = match session.lower(&RunRequest::default()) {
+        Ok((_, s)) => format!(
+            "settings: start {}, stop {}, dt {}, method {}, save every {}\n",
+            s.start,
+            s.stop,
+            s.dt,
+            s.method.name(),
+            s.save_every
+        ),
+        // A listing may leave stop and dt to the command line.
+        Err(Failure::Other(m)) => format!("settings: incomplete: {m}\n"),
+        Err(other) => return Err(Failed::new(session.source, other)),
+    };
+    print_stdout(&format!("{lines}{summary}"));
+    Ok(())
+}
+
+pub(crate) fn linearize(args: LinearizeArgs) -> Outcome {
+    let session = Session::open(&args.file)?;
+    let request = args.settings.request(None);
+    let fail = |f: Failure| Failed::new(session.source.clone(), f);
+    let (linear, settings) = session.linearize(&request, args.at).map_err(fail)?;
+    let report = stockflow::analysis::stability(&linear, settings.method, settings.dt);
+    use stockflow::output::analysis;
+    let text = match args.format.as_str() {
+        "csv" => analysis::csv(&linear),
+        "json" => analysis::json(&linear, &report),
+        _ => analysis::table(&linear, &report, &args.file),
+    };
+    print_stdout(&text);
+    Ok(())
+}
+
+pub(crate) fn fix(file: &str, output: Option<&Path>) -> Outcome {
+    let text =
+        std::fs::read_to_string(file).map_err(|e| plain(format!("cannot read {file}: {e}")))?;
+    let fixed = stockflow::lenient::fix(&text);
+    eprint!("{}", fixed.report());
+    if !fixed.problems.is_empty() {
+        return Err(plain(format!(
+            "{} problems the paste cannot settle",
+            fixed.problems.len()
+        )));
+    }
+    // The rebuilt listing must build; otherwise the errors say why, against it.
+    let rebuilt =
+        stockflow::report::Source::new(format!("{file} (repaired)"), fixed.listing.clone());
+    if let Err(failed) = Session::compile(rebuilt) {
+        eprint!("{}", failed.listing_text_note());
+        return Err(failed);
+    }
+    match output {
+        Some(path) => {
+            let io_fail = |e: io::Error| plain(format!("cannot write {}: {e}", path.display()));
+            let atomic = AtomicFile::create(path).map_err(io_fail)?;
+            let mut w = atomic.writer().map_err(io_fail)?;
+            w.write_all(fixed.listing.as_bytes())
+                .and_then(|()| w.flush())
+                .map_err(io_fail)?;
+            drop(w);
+            atomic.commit().map_err(io_fail)
+        }
+        None => {
+            print_stdout(&fixed.listing);
+            Ok(())
+        }
+    }
+}
+
+pub(crate) fn graph(
+    file: &str,
+    format: &str,
+    output: Option<&Path>,
+    consts: bool,
+    around: Option<&str>,
+    depth: usize,
+    settings: SettingsArgs,
+) -> Outcome {
+    use stockflow::structure::{neighbourhood, render};
+    let session = Session::open(file)?;
+    let fail = |f: Failure| Failed::new(session.source.clone(), f);
+    let mut graph = session
+        .causal_graph(&settings.request(None), consts)
+        .map_err(fail)?;
+    if let Some(name) = around {
+        let center = session.model.lookup(name).ok_or_else(|| {
+            fail(Failure::Usage(format!(
+                "the model has no variable `{name}`"
+            )))
+        })?;
+        graph = neighbourhood(&graph, center, depth);
+    }
+    let model = &session.model;
+    let text = match format {
+        "text" => render::graph_text(model, &graph),
+        "json" => render::graph_json(model, &graph),
+        _ => render::graph_dot(model, &graph, &title_of(file)),
+    };
+    match output {
+        Some(path) => {
+            let file = AtomicFile::create(path).map_err(|e| fail(Failure::Output(e)))?;
+            let mut w = file.writer().map_err(|e| fail(Failure::Output(e)))?;
+            w.write_all(text.as_bytes())
+                .and_then(|()| w.flush())
+                .map_err(|e| fail(Failure::Output(e)))?;
+            drop(w);
+            file.commit().map_err(|e| fail(Failure::Output(e)))
+        }
+        None => {
+            print_stdout(&text);
+            Ok(())
+        }
+    }
+}
+
+pub(crate) fn loops(
+    file: &str,
+    format: &str,
+    max_loops: usize,
+    max_seconds: f64,
+    settings: SettingsArgs,
+) -> Outcome {
+    use stockflow::structure::{loops::Bounds, render};
+    let session = Session::open(file)?;
+    let fail = |f: Failure| Failed::new(session.source.clone(), f);
+    let graph = session
+        .causal_graph(&settings.request(None), false)
+        .map_err(fail)?;
+    let bounds = Bounds {
+        max_loops,
+        max_time: std::time::Duration::from_secs_f64(max_seconds.max(0.0)),
+    };
+    let found = session.loops(&graph, &bounds);
+    let text = match format {
+        "json" => render::loops_json(&session.model, &found),
+        _ => render::loops_text(&session.model, &found),
+    };
+    print_stdout(&text);
+    Ok(())
+}
+
+pub(crate) static CANCEL: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+pub(crate) fn repl(file: &str, lenient: bool) -> Outcome {
+    use std::io::{BufRead, IsTerminal};
+    use std::sync::atomic::Ordering;
+    use stockflow::repl::Repl;
+    let session = open(file, lenient)?;
+    let mut repl = Repl::new(session);
+    let mut cancel = |_: u64, _: u64| !CANCEL.load(Ordering::Relaxed);
+    let mut failed = false;
+    if !(io::stdin().is_terminal() && io::stdout().is_terminal()) {
+        // A script: no prompts, every reply in order, a failure in the exit status.
+        for line in io::stdin().lock().lines() {
+            let line = line.map_err(|e| plain(format!("cannot read input: {e}")))?;
+            let reply = repl.handle(&line, &mut cancel);
+            print_stdout(&reply.output);
+            failed |= reply.failed;
+            if reply.quit {
+                break;
+            }
+        }
+        return if failed {
+            Err(plain("some commands failed".into()))
+        } else {
+            Ok(())
+        };
+    }
+    interactive(&mut repl, file)
+}
+
+pub(crate) fn history_file() -> Option<PathBuf> {
+    let dir = dirs::data_dir()?.join("stockflow");
+    std::fs::create_dir_all(&dir).ok()?;
+    Some(dir.join("repl_history"))
+}
+
+pub(crate) fn interactive(repl: &mut stockflow::repl::Repl, file: &str) -> Outcome {
+    use rustyline::error::ReadlineError;
+    use std::sync::atomic::Ordering;
+    use stockflow::repl::complete::ReplHelper;
+    // Ctrl-C while a run is going stops the run; at the prompt the editor handles it.
+    let _ = ctrlc::set_handler(|| CANCEL.store(true, Ordering::Relaxed));
+    let mut editor = rustyline::Editor::new()
+        .map_err(|e| plain(format!("cannot start the line editor: {e}")))?;
+    editor.set_helper(Some(ReplHelper::new(repl.names())));
+    let history = history_file();
+    if let Some(path) = &history {
+        let _ = editor.load_history(path);
+    }
+    println!("stockflow: {file}. `help` lists the commands, Ctrl-D leaves.");
+    let mut continuing = false;
+    loop {
+        let prompt = if continuing { "...> " } else { "stockflow> " };
+        match editor.readline(prompt) {
+            Ok(line) => {
+                let _ = editor.add_history_entry(line.as_str());
+                CANCEL.store(false, Ordering::Relaxed);
+                let mut cancel = |_: u64, _: u64| !CANCEL.load(Ordering::Relaxed);
+                let reply = repl.handle(&line, &mut cancel);
+                print!("{}", reply.output);
+                continuing = reply.needs_more;
+                if let Some(helper) = editor.helper_mut() {
+                    helper.names = repl.names();
+                }
+                if reply.quit {
+                    break;
+                }
+            }
+            Err(ReadlineError::Interrupted) => {
+                continuing = false;
+                repl.drop_pending();
+                println!("(Ctrl-C: line dropped; Ctrl-D or `quit` leaves)");
+            }
+            Err(ReadlineError::Eof) => break,
+            Err(e) => return Err(plain(format!("cannot read input: {e}"))),
+        }
+    }
+    if let Some(path) = &history {
+        let _ = editor.save_history(path);
+    }
+    Ok(())
+}
+
+/// A failure of a command that has no listing to point into.
+pub(crate) fn plain(message: String) -> Box<Failed> {
+    Failed::new(
+        stockflow::report::Source::new("", ""),
+        Failure::Other(message),
+    )
+}
+
+pub(crate) fn test(paths: Vec<PathBuf>, bless: bool, tolerance: Tolerance) -> Outcome {
+    use stockflow::regress::{self, Outcome as Test};
+    let paths = if paths.is_empty() {
+        vec![PathBuf::from(".")]
+    } else {
+        paths
+    };
+    let models = regress::find_models(&paths).map_err(plain)?;
+    if models.is_empty() {
+        return Err(plain("no models (*.lst) found there".into()));
+    }
+    let (mut passed, mut failed, mut without) = (0, 0, 0);
+    let mut out = String::new();
+    for model in &models {
+        let name = model.display();
+        let outcome = if bless {
+            regress::bless(model)
+        } else {
+            regress::check(model, tolerance)
+        };
+        match outcome {
+            Test::Passed => {
+                passed += 1;
+                out += &format!("pass {name}\n");
+            }
+            Test::Failed(comparison) => {
+                failed += 1;
+                out += &format!("FAIL {name}\n{}", comparison.report());
+            }
+            Test::Broken(why) => {
+                failed += 1;
+                out += &format!("FAIL {name}\n{why}\n");
+            }
+            Test::NoGolden => without += 1,
+            Test::Created => out += &format!("created {}\n", regress::golden_path(model).display()),
+            Test::Updated => out += &format!("updated {}\n", regress::golden_path(model).display()),
+            Test::Unchanged => {
+                out += &format!("unchanged {}\n", regress::golden_path(model).display())
+            }
+        }
+    }
+    if !bless {
+        if without > 0 {
+            out += &format!(
+                "({without} models without a golden file; `stockflow test --bless` makes them)\n"
+            );
+        }
+        out += &format!("{passed} passed, {failed} failed\n");
+    }
+    print_stdout(&out);
+    if failed > 0 {
+        return Err(plain(format!(
+            "{failed} of {} models failed",
+            passed + failed
+        )));
+    }
+    Ok(())
+}
+
+pub(crate) fn compare(
+    expected: &PathBuf,
+    actual: &PathBuf,
+    vars: Option<Vec<String>>,
+    tolerance: Tolerance,
+) -> Outcome {
+    let read = |path: &PathBuf| {
+        std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read {}: {e}", path.display()))
+            .and_then(|text| Series::parse(&text).map_err(|e| format!("{}: {e}", path.display())))
+            .map_err(plain)
+    };
+    let (a, b) = (read(expected)?, read(actual)?);
+    let comparison = stockflow::compare::compare(&a, &b, tolerance, vars.as_deref());
+    if comparison.passed() {
+        print_stdout("the outputs agree\n");
+        return Ok(());
+    }
+    print_stdout(&comparison.report());
+    Err(plain("the outputs differ".into()))
+}
+
+/// Prints to stdout; a reader that has gone (`| head`) is not an error.
+pub(crate) fn print_stdout(text: &str) {
+    let mut out = io::stdout().lock();
+    if let Err(e) = out.write_all(text.as_bytes()).and_then(|()| out.flush())
+        && e.kind() != io::ErrorKind::BrokenPipe
+    {
+        eprintln!("error: cannot write output: {e}");
+    }
+}
+
+pub(crate) fn run(args: RunArgs) -> Outcome {
+    let session = open(&args.file, args.lenient)?;
+    let request = args.settings.request(args.vars);
+    if let Ok(Some(warning)) = session.stability_warning(&request) {
+        eprintln!("{warning}");
+    }
+    let fail = |f: Failure| Failed::new(session.source.clone(), f);
+    let io_fail = |e: io::Error| fail(Failure::Output(e));
+    let started = std::time::Instant::now();
+    if let Some(figure) = &args.plot {
+        let stats = plot_run(
+            &session,
+            &request,
+            figure,
+            args.output.as_deref(),
+            &args.figure,
+        )?;
+        return report_stats(args.stats, &session, &request, stats, started);
+    }
+    let stats = match &args.output {
+        Some(path) => {
+            let file = AtomicFile::create(path).map_err(io_fail)?;
+            let mut sink = CsvSink::new(file.writer().map_err(io_fail)?);
+            let stats = session
+                .run_reporting(&request, &mut sink, &mut progress_bar())
+                .map_err(fail)?;
+            sink.into_inner()
+                .and_then(|mut w| w.flush())
+                .map_err(io_fail)?;
+            file.commit().map_err(io_fail)?;
+            stats
+        }
+        None => {
+            let stdout = io::stdout().lock();
+            let mut sink = CsvSink::new(stdout);
+            match session.run_reporting(&request, &mut sink, &mut progress_bar()) {
+                // A closed pipe (`| head`) is the reader's choice, not an error.
+                Err(Failure::Output(e)) if e.kind() == io::ErrorKind::BrokenPipe => return Ok(()),
+                other => other.map_err(fail)?,
+            }
+        }
+    };
+    report_stats(args.stats, &session, &request, stats, started)
+}
+
+/// A progress bar on stderr for runs that take over a second, when stderr is a terminal.
+pub(crate) fn progress_bar() -> impl FnMut(u64, u64) -> bool {
+    use std::io::IsTerminal;
+    let terminal = io::stderr().is_terminal();
+    let started = std::time::Instant::now();
+    let mut bar: Option<indicatif::ProgressBar> = None;
+    move |step, steps| {
+        if !terminal {
+            return true;
+        }
+        if step >= steps {
+            if let Some(bar) = bar.take() {
+                bar.finish_and_clear();
+            }
+            return true;
+        }
+        if bar.is_none() && started.elapsed().as_secs_f64() > 1.0 {
+            let shown = indicatif::ProgressBar::new(steps);
+            if let Ok(style) = indicatif::ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:40}] {percent}% of {len} steps, {eta} left",
+            ) {
+                shown.set_style(style.progress_chars("=> "));
+            }
+            bar = Some(shown);
+        }
+        if let Some(bar) = &bar {
+            bar.set_position(step);
+        }
+        true
+    }
+}
+
+pub(crate) fn report_stats(
+    wanted: bool,
+    session: &Session,
+    request: &RunRequest,
+    stats: Stats,
+    started: std::time::Instant,
+) -> Outcome {
+    if wanted {
+        let method = session.settings(request).map_or("?", |s| s.method.name());
+        eprintln!(
+            "stats: method {method}, {} steps, {} rejected, {} rate evaluations, {:.3} s",
+            stats.steps,
+            stats.rejected,
+            stats.evaluations,
+            started.elapsed().as_secs_f64()
+        );
+    }
+    Ok(())
+}
+
+/// Runs into memory, writes the CSV if asked, and draws the figure.
+pub(crate) fn plot_run(
+    session: &Session,
+    request: &RunRequest,
+    figure: &Path,
+    csv: Option<&Path>,
+    args: &FigureArgs,
+) -> Result<Stats, Box<Failed>> {
+    let fail = |f: Failure| Failed::new(session.source.clone(), f);
+    let mut table = Table::default();
+    let stats = session
+        .run_reporting(request, &mut table, &mut progress_bar())
+        .map_err(fail)?;
+    if let Some(path) = csv {
+        write_table(&table, path).map_err(|e| fail(Failure::Output(e)))?;
+    }
+    let title = title_of(&session.source.path);
+    let curves = Curves {
+        times: &table.times,
+        names: table.columns.iter().map(String::as_str).collect(),
+        values: (0..table.columns.len())
+            .map(|k| table.rows.iter().map(|r| r[k]).collect())
+            .collect(),
+    };
+    draw(&curves, figure, &args.options(title, table.columns.len()))?;
+    Ok(stats)
+}
+
+pub(crate) fn title_of(path: &str) -> String {
+    Path::new(path)
+        .file_stem()
+        .map_or_else(|| path.to_string(), |s| s.to_string_lossy().into_owned())
+}
+
+pub(crate) fn write_table(table: &Table, path: &Path) -> io::Result<()> {
+    let file = AtomicFile::create(path)?;
+    let mut sink = CsvSink::new(file.writer()?);
+    sink.begin(&table.columns)?;
+    for (t, row) in table.times.iter().zip(&table.rows) {
+        sink.row(*t, row)?;
+    }
+    sink.finish()?;
+    sink.into_inner()?.flush()?;
+    file.commit()
+}
+
+/// Draws into a temporary file beside `path` and moves it into place.
+pub(crate) fn draw(curves: &Curves, path: &Path, options: &PlotOptions) -> Result<(), Box<Failed>> {
+    let extension = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    if !matches!(extension.as_deref(), Some("svg" | "png")) {
+        return Err(plain(format!(
+            "{}: a plot is an .svg or a .png file",
+            path.display()
+        )));
+    }
+    // Errors name the user's file, not the temporary one beside it.
+    let cannot = |e: io::Error| {
+        plain(format!(
+            "cannot write {}: {}",
+            path.display(),
+            io::Error::from(e.kind())
+        ))
+    };
+    let file = AtomicFile::create(path).map_err(cannot)?;
+    // plotters picks the backend from the extension, so the temporary file keeps it.
+    let temp = file
+        .temp_path()
+        .with_extension(path.extension().unwrap_or_default());
+    let drawn = stockflow::output::plot::plot(curves, &temp, options);
+    if let Err(e) = drawn {
+        let _ = std::fs::remove_file(&temp);
+        return Err(plain(e));
+    }
+    std::fs::rename(&temp, file.temp_path()).map_err(cannot)?;
+    file.commit().map_err(cannot)
+}
+
+pub(crate) fn plot_csv(
+    result: &Path,
+    output: &Path,
+    vars: Option<Vec<String>>,
+    args: &FigureArgs,
+) -> Outcome {
+    let text = std::fs::read_to_string(result)
+        .map_err(|e| plain(format!("cannot read {}: {e}", result.display())))?;
+    let series = Series::parse(&text).map_err(|e| plain(format!("{}: {e}", result.display())))?;
+    let names: Vec<&str> = match &vars {
+        Some(vars) => vars.iter().map(String::as_str).collect(),
+        None => series.columns.iter().map(String::as_str).collect(),
+    };
+    let mut values = Vec::new();
+    for name in &names {
+        let k = series
+            .columns
+            .iter()
+            .position(|c| c.eq_ignore_ascii_case(name))
+            .ok_or_else(|| plain(format!("{} has no column `{name}`", result.display())))?;
+        values.push(series.rows.iter().map(|r| r[k]).collect());
+    }
+    let curves = Curves {
+        times: &series.times,
+        names,
+        values,
+    };
+    let title = title_of(&result.to_string_lossy());
+    draw(&curves, output, &args.options(title, curves.names.len()))
+}
