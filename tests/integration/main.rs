@@ -17,5 +17,4 @@ mod structure;
 mod support;
 
 #[path = "../../benches/reference/ship.rs"]
-#[allow(dead_code)]
 mod ship_reference;
