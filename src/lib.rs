@@ -233,13 +233,15 @@ impl Session {
         at: Option<f64>,
         shares: bool,
     ) -> Result<(Linearization, RunSettings), Failure> {
-        let (lowered, settings) = self.lower(request)?;
-        let count = lowered.layout.level_count;
+        // Checked before lowering: `run` asks for this on every start, and a big model should
+        // not pay for a lowering it will not use.
+        let count = self.model.levels().count();
         if count > MAX_ANALYSIS_LEVELS {
             return Err(Failure::Other(format!(
                 "linear analysis is limited to {MAX_ANALYSIS_LEVELS} levels; this model has {count}"
             )));
         }
+        let (lowered, settings) = self.lower(request)?;
         let mut sim =
             Simulation::new(&lowered, &settings, Vec::new(), Vec::new()).map_err(Failure::Other)?;
         let grid = *sim.grid();
