@@ -55,9 +55,10 @@ impl Method {
     }
 }
 
-/// What the listing says; each may still be overridden on the command line.
+/// Run settings, each optional: what a listing's `settings` line says, or what the command
+/// line and the REPL give on top of it (`None` keeps the other's).
 #[derive(Debug, Clone, Default, PartialEq)]
-pub struct FileSettings {
+pub struct SettingsOverride {
     pub start: Option<f64>,
     pub stop: Option<f64>,
     pub dt: Option<f64>,
@@ -66,11 +67,18 @@ pub struct FileSettings {
     pub seed: Option<u64>,
     pub rtol: Option<f64>,
     pub atol: Option<f64>,
-    /// Where each key was last set, for messages about its value.
-    pub spans: Vec<(&'static str, Span)>,
 }
 
-const KEYS: [&str; 8] = [
+/// Why a `key = value` was refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SettingError {
+    UnknownKey,
+    NotANumber,
+    NotASeed,
+    UnknownMethod,
+}
+
+pub const KEYS: [&str; 8] = [
     "start",
     "stop",
     "dt",
@@ -81,6 +89,72 @@ const KEYS: [&str; 8] = [
     "atol",
 ];
 
+impl SettingsOverride {
+    /// Sets `key` (lower case) from its text.
+    pub fn set(&mut self, key: &str, value: &str) -> Result<(), SettingError> {
+        let number = || value.parse::<f64>().map_err(|_| SettingError::NotANumber);
+        match key {
+            "start" => self.start = Some(number()?),
+            "stop" => self.stop = Some(number()?),
+            "dt" => self.dt = Some(number()?),
+            "save_every" => self.save_every = Some(number()?),
+            "rtol" => self.rtol = Some(number()?),
+            "atol" => self.atol = Some(number()?),
+            "seed" => {
+                let seed: u64 = value.parse().map_err(|_| SettingError::NotASeed)?;
+                if seed >= 1 << 53 {
+                    return Err(SettingError::NotASeed);
+                }
+                self.seed = Some(seed);
+            }
+            "method" => {
+                self.method = Some(Method::parse(value).ok_or(SettingError::UnknownMethod)?)
+            }
+            _ => return Err(SettingError::UnknownKey),
+        }
+        Ok(())
+    }
+
+    /// Applies one `key=value` as typed on the command line or in the REPL.
+    pub fn apply(&mut self, pair: &str) -> Result<(), String> {
+        let (key, value) = pair
+            .split_once('=')
+            .ok_or_else(|| format!("expected key=value, found `{pair}`"))?;
+        self.set(key, value).map_err(|e| match e {
+            SettingError::NotANumber => format!("`{value}` is not a number (in `{pair}`)"),
+            SettingError::NotASeed => format!("`{value}` is not a seed"),
+            SettingError::UnknownMethod => {
+                format!(
+                    "unknown method `{value}`: one of {}",
+                    Method::NAMES.join(", ")
+                )
+            }
+            SettingError::UnknownKey => format!("unknown setting `{key}`: {}", KEYS.join(", ")),
+        })
+    }
+
+    /// Whether the setting `key` comes from here rather than from the listing.
+    pub fn overrides(&self, key: &str) -> bool {
+        match key {
+            "start" => self.start.is_some(),
+            "stop" => self.stop.is_some(),
+            "dt" => self.dt.is_some(),
+            "save_every" => self.save_every.is_some(),
+            "rtol" => self.rtol.is_some(),
+            "atol" => self.atol.is_some(),
+            _ => false,
+        }
+    }
+}
+
+/// What the listing says, and where; each may still be overridden on the command line.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FileSettings {
+    pub values: SettingsOverride,
+    /// Where each key was last set, for messages about its value.
+    pub spans: Vec<(&'static str, Span)>,
+}
+
 impl FileSettings {
     /// Where the listing set `key`.
     pub fn span_of(&self, key: &str) -> Option<Span> {
@@ -90,62 +164,41 @@ impl FileSettings {
     /// Applies one `key = value`; later lines win over earlier ones.
     pub fn apply(&mut self, setting: &Setting) -> Result<(), Diagnostic> {
         let key = setting.key.text.to_ascii_lowercase();
-        let value_span = setting.span;
-        let number = || match setting.value {
-            SettingValue::Number(n) => Ok(n),
-            SettingValue::Word(ref w) => Err(Diagnostic::error(
-                value_span,
-                format!("setting `{key}` needs a number, found `{w}`"),
-                "expected a number",
-            )),
+        let span = setting.span;
+        let text = match &setting.value {
+            SettingValue::Number(n) => n.to_string(),
+            SettingValue::Word(w) => w.clone(),
         };
         if let Some(known) = KEYS.iter().find(|k| **k == key) {
             self.spans.retain(|(k, _)| k != known);
-            self.spans.push((known, value_span));
+            self.spans.push((known, span));
         }
-        match key.as_str() {
-            "start" => self.start = Some(number()?),
-            "stop" => self.stop = Some(number()?),
-            "dt" => self.dt = Some(number()?),
-            "save_every" => self.save_every = Some(number()?),
-            "rtol" => self.rtol = Some(number()?),
-            "atol" => self.atol = Some(number()?),
-            "seed" => {
-                let n = number()?;
-                if n < 0.0 || n.fract() != 0.0 || n >= 2f64.powi(53) {
-                    return Err(Diagnostic::error(
-                        value_span,
-                        format!("seed must be a whole number from 0 to 2^53, found {n}"),
-                        "expected a whole number",
-                    ));
-                }
-                self.seed = Some(n as u64);
-            }
-            "method" => {
-                let word = match &setting.value {
-                    SettingValue::Word(w) => w.clone(),
-                    SettingValue::Number(n) => n.to_string(),
-                };
-                let word = word.as_str();
-                self.method = Some(Method::parse(word).ok_or_else(|| {
-                    Diagnostic::error(
-                        value_span,
-                        format!("unknown integration method `{word}`"),
-                        format!("expected one of {}", Method::NAMES.join(", ")),
-                    )
-                })?);
-            }
-            _ => {
+        self.values.set(&key, &text).map_err(|e| match e {
+            SettingError::NotANumber => Diagnostic::error(
+                span,
+                format!("setting `{key}` needs a number, found `{text}`"),
+                "expected a number",
+            ),
+            SettingError::NotASeed => Diagnostic::error(
+                span,
+                format!("seed must be a whole number from 0 to 2^53, found {text}"),
+                "expected a whole number",
+            ),
+            SettingError::UnknownMethod => Diagnostic::error(
+                span,
+                format!("unknown integration method `{text}`"),
+                format!("expected one of {}", Method::NAMES.join(", ")),
+            ),
+            SettingError::UnknownKey => {
                 let hint = closest(&key, KEYS)
                     .map(|k| format!("did you mean `{k}`?"))
                     .unwrap_or_else(|| format!("expected one of {}", KEYS.join(", ")));
-                return Err(Diagnostic::error(
+                Diagnostic::error(
                     setting.key.span,
                     format!("unknown setting `{}`", setting.key.text),
                     hint,
-                ));
+                )
             }
-        }
-        Ok(())
+        })
     }
 }

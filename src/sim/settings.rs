@@ -1,5 +1,6 @@
 //! Run settings: what the listing says, overridden by the command line, then checked.
 
+pub use crate::model::settings::SettingsOverride;
 use crate::model::{FileSettings, Method};
 
 /// The noise seed when neither the listing nor the command line gives one.
@@ -8,19 +9,6 @@ pub const DEFAULT_SEED: u64 = 1;
 /// The adaptive method's default tolerances.
 pub const DEFAULT_RTOL: f64 = 1e-6;
 pub const DEFAULT_ATOL: f64 = 1e-9;
-
-/// Settings given outside the listing (command line, REPL); `None` keeps the listing's.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct SettingsOverride {
-    pub start: Option<f64>,
-    pub stop: Option<f64>,
-    pub dt: Option<f64>,
-    pub method: Option<Method>,
-    pub save_every: Option<f64>,
-    pub seed: Option<u64>,
-    pub rtol: Option<f64>,
-    pub atol: Option<f64>,
-}
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RunSettings {
@@ -52,20 +40,20 @@ impl RunSettings {
         };
         let dt = over
             .dt
-            .or(file.dt)
+            .or(file.values.dt)
             .ok_or_else(|| missing("time step", "dt", "--dt"))?;
         let settings = RunSettings {
-            start: over.start.or(file.start).unwrap_or(0.0),
+            start: over.start.or(file.values.start).unwrap_or(0.0),
             stop: over
                 .stop
-                .or(file.stop)
+                .or(file.values.stop)
                 .ok_or_else(|| missing("stop time", "stop", "--stop"))?,
             dt,
-            method: over.method.or(file.method).unwrap_or_default(),
-            save_every: over.save_every.or(file.save_every).unwrap_or(dt),
-            seed: over.seed.or(file.seed).unwrap_or(DEFAULT_SEED),
-            rtol: over.rtol.or(file.rtol).unwrap_or(DEFAULT_RTOL),
-            atol: over.atol.or(file.atol).unwrap_or(DEFAULT_ATOL),
+            method: over.method.or(file.values.method).unwrap_or_default(),
+            save_every: over.save_every.or(file.values.save_every).unwrap_or(dt),
+            seed: over.seed.or(file.values.seed).unwrap_or(DEFAULT_SEED),
+            rtol: over.rtol.or(file.values.rtol).unwrap_or(DEFAULT_RTOL),
+            atol: over.atol.or(file.values.atol).unwrap_or(DEFAULT_ATOL),
         };
         settings.grid()?;
         Ok(settings)
@@ -150,62 +138,6 @@ pub struct SettingsError {
     pub key: Option<&'static str>,
     /// Stop or dt was given nowhere (a listing may leave them to the command line).
     pub missing: bool,
-}
-
-impl SettingsOverride {
-    /// Applies one `key=value` (start, stop, dt, method, save_every, seed, rtol, atol).
-    pub fn apply(&mut self, pair: &str) -> Result<(), String> {
-        let (key, value) = pair
-            .split_once('=')
-            .ok_or_else(|| format!("expected key=value, found `{pair}`"))?;
-        let number = || {
-            value
-                .parse::<f64>()
-                .map_err(|_| format!("`{value}` is not a number (in `{pair}`)"))
-        };
-        match key {
-            "start" => self.start = Some(number()?),
-            "stop" => self.stop = Some(number()?),
-            "dt" => self.dt = Some(number()?),
-            "save_every" => self.save_every = Some(number()?),
-            "rtol" => self.rtol = Some(number()?),
-            "atol" => self.atol = Some(number()?),
-            "seed" => {
-                self.seed = Some(
-                    value
-                        .parse()
-                        .map_err(|_| format!("`{value}` is not a seed"))?,
-                )
-            }
-            "method" => {
-                self.method = Some(Method::parse(value).ok_or_else(|| {
-                    format!(
-                        "unknown method `{value}`: one of {}",
-                        Method::NAMES.join(", ")
-                    )
-                })?)
-            }
-            _ => {
-                return Err(format!(
-                    "unknown setting `{key}`: start, stop, dt, method, save_every, seed, rtol, atol"
-                ));
-            }
-        }
-        Ok(())
-    }
-
-    /// Whether the setting `key` comes from here rather than from the listing.
-    pub fn overrides(&self, key: &str) -> bool {
-        match key {
-            "start" => self.start.is_some(),
-            "stop" => self.stop.is_some(),
-            "dt" => self.dt.is_some(),
-            "save_every" => self.save_every.is_some(),
-            "rtol" => self.rtol.is_some(),
-            "atol" => self.atol.is_some(),
-            _ => false,
-        }
-    }
 }
 
 /// The most steps a run may take: beyond this, step counts stop being exact in an f64.

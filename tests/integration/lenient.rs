@@ -3,7 +3,6 @@
 use crate::support::*;
 use stockflow::lenient::fix;
 use stockflow::report::Source;
-use stockflow::sim::SettingsOverride;
 use stockflow::{RunRequest, Session};
 
 fn clean(name: &str) -> Session {
@@ -19,16 +18,8 @@ fn repaired(path: &str) -> Session {
 
 /// The clean model's own settings, for running the repaired one the same way.
 fn same_settings(model: &Session) -> RunRequest {
-    let s = &model.model.settings;
     RunRequest {
-        settings: SettingsOverride {
-            start: s.start,
-            stop: s.stop,
-            dt: s.dt,
-            method: s.method,
-            save_every: s.save_every,
-            ..Default::default()
-        },
+        settings: model.model.settings.values.clone(),
         ..Default::default()
     }
 }
