@@ -10,7 +10,7 @@ use crate::builtins;
 use crate::builtins::graph::Table;
 use crate::model::VarId;
 
-type Closure = Box<dyn Fn(&[f64]) -> f64>;
+pub type Closure = Box<dyn Fn(&[f64]) -> f64>;
 
 /// What closures are compiled from: the node arena and the graph tables it refers to.
 #[derive(Clone, Copy)]
@@ -19,19 +19,37 @@ pub struct Tree<'a> {
     pub tables: &'a [Table],
 }
 
-/// An executable expression.
+/// An executable expression: the common small forms over slots are evaluated in place,
+/// anything else is a call.
 pub enum Code {
-    /// The expression is a single slot: no call at all.
     Slot(usize),
+    /// `x*y`.
+    Product(usize, usize),
+    Abs(usize),
+    Sign(usize),
+    /// `x*SIGN(y)`, the output of a limiter.
+    ScaledSign(usize, usize),
     Closure(Closure),
 }
 
 impl Code {
     #[inline(always)]
     pub fn eval(&self, values: &[f64]) -> f64 {
-        match self {
-            Code::Slot(s) => values[*s],
-            Code::Closure(f) => f(values),
+        // The slot first, on a branch of its own: it is by far the most common form.
+        if let Code::Slot(s) = *self {
+            return values[s];
+        }
+        self.eval_compound(values)
+    }
+
+    fn eval_compound(&self, values: &[f64]) -> f64 {
+        match *self {
+            Code::Slot(s) => values[s],
+            Code::Product(x, y) => values[x] * values[y],
+            Code::Abs(x) => values[x].abs(),
+            Code::Sign(x) => builtins::sign(values[x]),
+            Code::ScaledSign(x, y) => values[x] * builtins::sign(values[y]),
+            Code::Closure(ref f) => f(values),
         }
     }
 }
@@ -165,10 +183,214 @@ pub fn compile_op(tree: &Tree, op: &Op) -> CompiledOp {
 }
 
 pub fn compile(tree: &Tree, a: Arg) -> Code {
-    match a.as_slot() {
-        Some(s) => Code::Slot(s as usize),
-        None => Code::Closure(closure(tree, &tree.nodes[a.index()])),
+    let slot = |a: Arg| a.as_slot().map(|s| s as usize);
+    let node = match slot(a) {
+        Some(s) => return Code::Slot(s),
+        None => &tree.nodes[a.index()],
+    };
+    let operand = |a: Arg| a.is_node().then(|| tree.nodes[a.index()]);
+    match *node {
+        Node::Mul(x, y) => match (slot(x), slot(y), operand(y)) {
+            (Some(x), Some(y), _) => Code::Product(x, y),
+            (Some(x), None, Some(Node::Sign(y))) if y.as_slot().is_some() => {
+                Code::ScaledSign(x, y.index())
+            }
+            _ => Code::Closure(closure(tree, node)),
+        },
+        Node::Abs(x) if x.as_slot().is_some() => Code::Abs(x.index()),
+        Node::Sign(x) if x.as_slot().is_some() => Code::Sign(x.index()),
+        _ => Code::Closure(closure(tree, node)),
     }
+}
+
+/// `a` as a closure even where it is a single slot, so that a loop over ops calls each alike.
+pub fn compile_closure(tree: &Tree, a: Arg) -> Closure {
+    match a.as_slot() {
+        Some(s) => {
+            let s = s as usize;
+            Box::new(move |v| v[s])
+        }
+        None => closure(tree, &tree.nodes[a.index()]),
+    }
+}
+
+/// The slots a compiled program adds after the lowered ones: a 1.0 for sum terms that are a
+/// single slot, then a scratch slot for each part of a sum that is not a slot.
+pub struct Scratch {
+    base: usize,
+    values: Vec<f64>,
+}
+
+impl Scratch {
+    pub fn new(base: usize) -> Self {
+        Scratch {
+            base,
+            values: vec![1.0],
+        }
+    }
+
+    /// The initial values of the added slots.
+    pub fn values(&self) -> &[f64] {
+        &self.values
+    }
+
+    fn one(&self) -> usize {
+        self.base
+    }
+
+    fn slot(&mut self) -> usize {
+        self.values.push(0.0);
+        self.base + self.values.len() - 1
+    }
+}
+
+/// Whether a chain is better run as one sum closure: from three terms, or two that would
+/// otherwise each need a call of their own (STEP, a negation); `a ± b*c` over slots is
+/// already a single closure.
+fn worth_a_sum(tree: &Tree, chain: &[(f64, Arg)]) -> bool {
+    let needs_a_call = |&(_, a): &(f64, Arg)| {
+        matches!(
+            a.is_node().then(|| tree.nodes[a.index()]),
+            Some(Node::Step(..) | Node::Neg(_))
+        )
+    };
+    chain.len() >= 3 || (chain.len() == 2 && chain.iter().all(needs_a_call))
+}
+
+/// Compiles the equation `a` for slot `target` into `out`: first the scratch values that the
+/// sum at its root needs, then the equation itself.
+///
+/// A sum `t1 ± t2 ± ...` (optionally times a slot) becomes one closure adding its terms in
+/// order; each term is `±x*y` over two slots (a term that is one slot is `x*1`, exact), and
+/// a term that is neither is computed just before into a scratch slot. The terms are pure and
+/// the root is always evaluated, so computing them first changes no value; the additions
+/// happen in the written order, so the result is bit for bit the nested one's.
+pub fn compile_equation(
+    tree: &Tree,
+    a: Arg,
+    target: usize,
+    scratch: &mut Scratch,
+    out: &mut Vec<(usize, Closure)>,
+) {
+    let (scale, chain) = scaled_chain(tree, a);
+    let equation = if worth_a_sum(tree, &chain) {
+        let scale = scale.unwrap_or(scratch.one());
+        let terms = chain
+            .into_iter()
+            .map(|(sign, term)| sum_term(tree, sign, term, scratch, out))
+            .collect();
+        sum(scale, terms)
+    } else {
+        compile_closure(tree, a)
+    };
+    out.push((target, equation));
+}
+
+/// `a` as `scale * (±t1 ± t2 ...)`, the chain flattened in evaluation order.
+fn scaled_chain(tree: &Tree, a: Arg) -> (Option<usize>, Vec<(f64, Arg)>) {
+    if let Some(Node::Mul(x, y)) = a.is_node().then(|| tree.nodes[a.index()]) {
+        for (scale, rest) in [(x, y), (y, x)] {
+            let chain = chain(tree, rest);
+            if let (Some(scale), true) = (scale.as_slot(), worth_a_sum(tree, &chain)) {
+                return (Some(scale as usize), chain);
+            }
+        }
+    }
+    (None, chain(tree, a))
+}
+
+/// The terms of a left-leaning chain of `+` and `-`, with their signs, in order.
+fn chain(tree: &Tree, a: Arg) -> Vec<(f64, Arg)> {
+    let mut terms = Vec::new();
+    let mut at = a;
+    loop {
+        let (sign, left, right) = match at.is_node().then(|| tree.nodes[at.index()]) {
+            Some(Node::Add(left, right)) => (1.0, left, right),
+            Some(Node::Sub(left, right)) => (-1.0, left, right),
+            _ => break,
+        };
+        terms.push((sign, right));
+        at = left;
+    }
+    terms.push((1.0, at));
+    terms.reverse();
+    terms
+}
+
+/// One term `sign * x * y` over slots; `-t` flips the sign (`a + -t` is exactly `a - t`).
+fn sum_term(
+    tree: &Tree,
+    mut sign: f64,
+    mut term: Arg,
+    scratch: &mut Scratch,
+    out: &mut Vec<(usize, Closure)>,
+) -> Term {
+    while let Some(Node::Neg(x)) = term.is_node().then(|| tree.nodes[term.index()]) {
+        sign = -sign;
+        term = x;
+    }
+    let mut slot = |a: Arg| match a.as_slot() {
+        Some(s) => s as usize,
+        None => {
+            let t = scratch.slot();
+            compile_equation(tree, a, t, scratch, out);
+            t
+        }
+    };
+    match term.is_node().then(|| tree.nodes[term.index()]) {
+        Some(Node::Mul(x, y)) => Term::Product(sign, slot(x), slot(y)),
+        Some(Node::Step(h, t0)) => Term::Step(sign, slot(h), slot(t0)),
+        _ => {
+            let x = slot(term);
+            Term::Product(sign, x, scratch.one())
+        }
+    }
+}
+
+/// A term of a sum, with its sign.
+#[derive(Clone, Copy)]
+enum Term {
+    /// `x*y`.
+    Product(f64, usize, usize),
+    /// STEP(height, t0), evaluated in place: sums of steps are how inputs are written.
+    Step(f64, usize, usize),
+}
+
+/// `v[scale] * Σ sign*v[x]*v[y]`, added left to right from -0 (the identity of `+`, so the
+/// first term keeps its sign even when it is -0). Short sums get a closure per length, whose
+/// loop is unrolled: no loop branch to mispredict where sums of different lengths alternate.
+fn sum(scale: usize, terms: Vec<Term>) -> Closure {
+    fn sized<const N: usize>(scale: usize, terms: &[Term]) -> Closure {
+        let terms: [Term; N] = std::array::from_fn(|i| terms[i]);
+        Box::new(move |v| v[scale] * add_terms(&terms, v))
+    }
+    match terms.len() {
+        2 => sized::<2>(scale, &terms),
+        3 => sized::<3>(scale, &terms),
+        4 => sized::<4>(scale, &terms),
+        5 => sized::<5>(scale, &terms),
+        6 => sized::<6>(scale, &terms),
+        7 => sized::<7>(scale, &terms),
+        8 => sized::<8>(scale, &terms),
+        _ => {
+            let terms = terms.into_boxed_slice();
+            Box::new(move |v| v[scale] * add_terms(&terms, v))
+        }
+    }
+}
+
+#[inline(always)]
+fn add_terms(terms: &[Term], v: &[f64]) -> f64 {
+    let mut total = -0.0;
+    for &term in terms {
+        total += match term {
+            Term::Product(sign, x, y) => sign * (v[x] * v[y]),
+            Term::Step(sign, h, t0) => {
+                sign * builtins::step(v[h], v[t0], v[TIME_SLOT as usize], v[DT_SLOT as usize])
+            }
+        };
+    }
+    total
 }
 
 fn truth(b: bool) -> f64 {
@@ -237,22 +459,30 @@ fn closure(tree: &Tree, node: &Node) -> Closure {
             let table = tree.tables[table as usize].clone();
             unary(tree, x, move |x| table.step(x))
         }
-        Node::Step(h, t0) => {
-            let (h, t0) = (c(h), c(t0));
-            Box::new(move |v| {
-                builtins::step(
-                    h.eval(v),
-                    t0.eval(v),
-                    v[TIME_SLOT as usize],
-                    v[DT_SLOT as usize],
-                )
-            })
-        }
-        Node::Ramp(slope, t0) => {
-            let (slope, t0) = (c(slope), c(t0));
-            Box::new(move |v| builtins::ramp(slope.eval(v), t0.eval(v), v[TIME_SLOT as usize]))
+        Node::Step(h, t0) => time_function(tree, h, t0, |h, t0, v| {
+            builtins::step(h, t0, v[TIME_SLOT as usize], v[DT_SLOT as usize])
+        }),
+        Node::Ramp(slope, t0) => time_function(tree, slope, t0, |slope, t0, v| {
+            builtins::ramp(slope, t0, v[TIME_SLOT as usize])
+        }),
+    }
+}
+
+/// STEP and RAMP: two operands in their cheapest forms, and the slot vector for TIME and DT.
+fn time_function(
+    tree: &Tree,
+    a: Arg,
+    b: Arg,
+    f: impl Fn(f64, f64, &[f64]) -> f64 + 'static,
+) -> Closure {
+    struct Timed<F>(F);
+    impl<F: Fn(f64, f64, &[f64]) -> f64 + 'static> Pair for Timed<F> {
+        fn apply<A: Fetch, B: Fetch>(self, a: A, b: B) -> Closure {
+            let f = self.0;
+            Box::new(move |v| f(a.get(v), b.get(v), v))
         }
     }
+    with_pair(tree, a, b, Timed(f))
 }
 
 /// How an operand is fetched: a load, a product of two loads (the ubiquitous `coefficient *
@@ -263,6 +493,8 @@ trait Fetch: 'static {
 
 struct Load(usize);
 struct Product(usize, usize);
+struct AbsLoad(usize);
+struct SignLoad(usize);
 
 impl Fetch for Load {
     #[inline(always)]
@@ -275,6 +507,20 @@ impl Fetch for Product {
     #[inline(always)]
     fn get(&self, v: &[f64]) -> f64 {
         v[self.0] * v[self.1]
+    }
+}
+
+impl Fetch for AbsLoad {
+    #[inline(always)]
+    fn get(&self, v: &[f64]) -> f64 {
+        v[self.0].abs()
+    }
+}
+
+impl Fetch for SignLoad {
+    #[inline(always)]
+    fn get(&self, v: &[f64]) -> f64 {
+        builtins::sign(v[self.0])
     }
 }
 
@@ -291,12 +537,21 @@ fn with_operand<R>(tree: &Tree, a: Arg, then: impl Operand<R>) -> R {
     if let Some(x) = a.as_slot() {
         return then.apply(Load(x as usize));
     }
-    match tree.nodes[a.index()] {
+    let node = &tree.nodes[a.index()];
+    match *node {
         Node::Mul(x, y) => match (x.as_slot(), y.as_slot()) {
             (Some(x), Some(y)) => then.apply(Product(x as usize, y as usize)),
-            _ => then.apply(closure(tree, &tree.nodes[a.index()])),
+            _ => then.apply(closure(tree, node)),
         },
-        ref node => then.apply(closure(tree, node)),
+        Node::Abs(x) => match x.as_slot() {
+            Some(x) => then.apply(AbsLoad(x as usize)),
+            None => then.apply(closure(tree, node)),
+        },
+        Node::Sign(x) => match x.as_slot() {
+            Some(x) => then.apply(SignLoad(x as usize)),
+            None => then.apply(closure(tree, node)),
+        },
+        _ => then.apply(closure(tree, node)),
     }
 }
 
@@ -305,33 +560,38 @@ trait Operand<R> {
     fn apply<A: Fetch>(self, a: A) -> R;
 }
 
-/// IF whose condition is a comparison tests it directly rather than through a 1/0 value.
+/// IF whose condition is a comparison tests it directly rather than through a 1/0 value,
+/// with the compared operands in their cheapest forms.
 fn if_closure(tree: &Tree, cond: Arg, a: Code, b: Code) -> Closure {
-    fn fused(
-        x: Code,
-        y: Code,
+    struct Test<T> {
+        test: T,
         a: Code,
         b: Code,
-        test: impl Fn(f64, f64) -> bool + 'static,
-    ) -> Closure {
-        Box::new(move |v| {
-            if test(x.eval(v), y.eval(v)) {
-                a.eval(v)
-            } else {
-                b.eval(v)
-            }
-        })
     }
-    let c = |a| compile(tree, a);
+    impl<T: Fn(f64, f64) -> bool + 'static> Pair for Test<T> {
+        fn apply<X: Fetch, Y: Fetch>(self, x: X, y: Y) -> Closure {
+            let Test { test, a, b } = self;
+            Box::new(move |v| {
+                if test(x.get(v), y.get(v)) {
+                    a.eval(v)
+                } else {
+                    b.eval(v)
+                }
+            })
+        }
+    }
+    fn fused(tree: &Tree, x: Arg, y: Arg, a: Code, b: Code, test: fn(f64, f64) -> bool) -> Closure {
+        with_pair(tree, x, y, Test { test, a, b })
+    }
     match cond.is_node().then(|| tree.nodes[cond.index()]) {
-        Some(Node::Lt(x, y)) => fused(c(x), c(y), a, b, |x, y| x < y),
-        Some(Node::Le(x, y)) => fused(c(x), c(y), a, b, |x, y| x <= y),
-        Some(Node::Gt(x, y)) => fused(c(x), c(y), a, b, |x, y| x > y),
-        Some(Node::Ge(x, y)) => fused(c(x), c(y), a, b, |x, y| x >= y),
-        Some(Node::Eq(x, y)) => fused(c(x), c(y), a, b, |x, y| x == y),
-        Some(Node::Ne(x, y)) => fused(c(x), c(y), a, b, |x, y| x != y),
+        Some(Node::Lt(x, y)) => fused(tree, x, y, a, b, |x, y| x < y),
+        Some(Node::Le(x, y)) => fused(tree, x, y, a, b, |x, y| x <= y),
+        Some(Node::Gt(x, y)) => fused(tree, x, y, a, b, |x, y| x > y),
+        Some(Node::Ge(x, y)) => fused(tree, x, y, a, b, |x, y| x >= y),
+        Some(Node::Eq(x, y)) => fused(tree, x, y, a, b, |x, y| x == y),
+        Some(Node::Ne(x, y)) => fused(tree, x, y, a, b, |x, y| x != y),
         _ => {
-            let cond = c(cond);
+            let cond = compile(tree, cond);
             Box::new(move |v| {
                 if cond.eval(v) != 0.0 {
                     a.eval(v)
@@ -356,25 +616,41 @@ fn unary(tree: &Tree, a: Arg, op: impl Fn(f64) -> f64 + 'static) -> Closure {
 
 /// One closure per operator and pair of operand forms.
 fn binary(tree: &Tree, a: Arg, b: Arg, op: impl Fn(f64, f64) -> f64 + 'static) -> Closure {
-    struct First<'n, F> {
-        tree: &'n Tree<'n>,
-        b: Arg,
-        op: F,
-    }
-    struct Second<A, F> {
-        a: A,
-        op: F,
-    }
-    impl<F: Fn(f64, f64) -> f64 + 'static> Operand<Closure> for First<'_, F> {
-        fn apply<A: Fetch>(self, a: A) -> Closure {
-            with_operand(self.tree, self.b, Second { a, op: self.op })
-        }
-    }
-    impl<A: Fetch, F: Fn(f64, f64) -> f64 + 'static> Operand<Closure> for Second<A, F> {
-        fn apply<B: Fetch>(self, b: B) -> Closure {
-            let (a, op) = (self.a, self.op);
+    struct Apply<F>(F);
+    impl<F: Fn(f64, f64) -> f64 + 'static> Pair for Apply<F> {
+        fn apply<A: Fetch, B: Fetch>(self, a: A, b: B) -> Closure {
+            let op = self.0;
             Box::new(move |v| op(a.get(v), b.get(v)))
         }
     }
-    with_operand(tree, a, First { tree, b, op })
+    with_pair(tree, a, b, Apply(op))
+}
+
+/// A continuation generic over the forms of two operands.
+trait Pair {
+    fn apply<A: Fetch, B: Fetch>(self, a: A, b: B) -> Closure;
+}
+
+/// Calls `then` with `a` and `b` each in its cheapest form.
+fn with_pair(tree: &Tree, a: Arg, b: Arg, then: impl Pair) -> Closure {
+    struct First<'n, P> {
+        tree: &'n Tree<'n>,
+        b: Arg,
+        then: P,
+    }
+    struct Second<A, P> {
+        a: A,
+        then: P,
+    }
+    impl<P: Pair> Operand<Closure> for First<'_, P> {
+        fn apply<A: Fetch>(self, a: A) -> Closure {
+            with_operand(self.tree, self.b, Second { a, then: self.then })
+        }
+    }
+    impl<A: Fetch, P: Pair> Operand<Closure> for Second<A, P> {
+        fn apply<B: Fetch>(self, b: B) -> Closure {
+            self.then.apply(self.a, b)
+        }
+    }
+    with_operand(tree, a, First { tree, b, then })
 }

@@ -151,6 +151,22 @@ pub fn lower(
     })
 }
 
+impl Lowered {
+    /// Whether the expression `a` reads any slot in `slots` (walked without recursion: sums
+    /// can be hundreds of thousands of terms deep).
+    pub fn reads_any(&self, a: Arg, slots: &std::ops::Range<usize>) -> bool {
+        let mut pending = vec![a];
+        while let Some(a) = pending.pop() {
+            match a.as_slot() {
+                Some(s) if slots.contains(&(s as usize)) => return true,
+                Some(_) => {}
+                None => pending.extend(self.nodes[a.index()].args()),
+            }
+        }
+        false
+    }
+}
+
 fn break_times(nodes: &[Node], values: &[f64], fixed: &[bool], dt: f64) -> Vec<f64> {
     let constant = |a: Arg| {
         let slot = a.as_slot()? as usize;

@@ -1,6 +1,6 @@
 //! The explicit integration methods, Euler, Heun (RK2) and classic RK4, over the level slots.
 
-use super::run::{Ops, Phase, Quantity, RunError, Simulation};
+use super::run::{Ops, Phase, Quantity, RunError, Simulation, all_finite};
 use crate::model::Method;
 
 /// Scratch vectors for the stages, allocated once per run.
@@ -23,6 +23,9 @@ impl Simulation<'_> {
     pub(super) fn advance(&mut self, n: u64) -> Result<(), RunError> {
         let dt = self.grid.dt;
         let levels = self.program.first_level..self.program.first_level + self.program.level_count;
+        if self.method == Method::Euler && self.program.rates_read_no_level {
+            return self.euler_in_place(levels, n);
+        }
         self.rates(0)?;
         match self.method {
             Method::Euler => {
@@ -84,18 +87,49 @@ impl Simulation<'_> {
 
     pub(super) fn rates(&mut self, into: usize) -> Result<(), RunError> {
         self.evaluations += 1;
-        for (i, (code, var)) in self.program.rates.iter().enumerate() {
-            let (rate, var) = (code.eval(&self.values), *var);
-            if !rate.is_finite() {
-                return Err(self.not_finite(var, Quantity::Rate, rate));
-            }
-            self.stages.k[into][i] = rate;
+        let k = &mut self.stages.k[into];
+        for (rate, (code, _)) in k.iter_mut().zip(&self.program.rates) {
+            *rate = code.eval(&self.values);
         }
-        Ok(())
+        if all_finite(k) {
+            return Ok(());
+        }
+        match k.iter().position(|r| !r.is_finite()) {
+            Some(i) => {
+                let rate = k[i];
+                Err(self.not_finite(self.program.rates[i].1, Quantity::Rate, rate))
+            }
+            None => Ok(()),
+        }
+    }
+
+    /// Euler's step when no rate reads a level: each level adds its rate in place, with no
+    /// copy of the rates, and one check of the new levels finds any rate that was not finite
+    /// (a finite level plus a rate that is not finite is not finite either).
+    fn euler_in_place(&mut self, levels: std::ops::Range<usize>, n: u64) -> Result<(), RunError> {
+        self.evaluations += 1;
+        let dt = self.grid.dt;
+        for (level, (rate, _)) in levels.clone().zip(&self.program.rates) {
+            self.values[level] += dt * rate.eval(&self.values);
+        }
+        if all_finite(&self.values[levels.clone()]) {
+            return Ok(());
+        }
+        let rates = self.program.rates.iter();
+        if let Some((rate, var)) = rates
+            .map(|(c, v)| (c.eval(&self.values), *v))
+            .find(|(r, _)| !r.is_finite())
+        {
+            return Err(self.not_finite(var, Quantity::Rate, rate));
+        }
+        self.check_levels(levels, n + 1)
     }
 
     /// Checks the levels just computed for step `n`; the loop sets TIME to step `n` itself.
     fn check_levels(&mut self, levels: std::ops::Range<usize>, n: u64) -> Result<(), RunError> {
+        if all_finite(&self.values[levels.clone()]) {
+            return Ok(());
+        }
         for (i, slot) in levels.enumerate() {
             let value = self.values[slot];
             if !value.is_finite() {

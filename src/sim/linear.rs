@@ -204,7 +204,7 @@ impl Simulation<'_> {
     /// Each DERIVN's slot and position in the step program.
     fn derivative_slots(&self) -> Result<Vec<(usize, usize)>, LinearError> {
         let mut slots = Vec::new();
-        for (i, op) in self.program.step.iter().enumerate() {
+        for (i, op) in self.program.step.ops.iter().enumerate() {
             if let CompiledKind::Derivn { order, .. } = op.kind {
                 if order != 1 {
                     return Err(LinearError::Unsupported(format!(
@@ -253,7 +253,7 @@ impl Simulation<'_> {
     ) -> Result<f64, LinearError> {
         let mut scratch = vec![0.0; state.len()];
         self.frozen_rates(state, time, derivatives, values, &mut scratch)?;
-        match &self.program.step[op].kind {
+        match &self.program.step.ops[op].kind {
             CompiledKind::Derivn { arg, .. } => Ok(arg.eval(&self.values)),
             _ => unreachable!("derivative_slots points at DERIVN ops"),
         }

@@ -52,10 +52,15 @@ impl Simulation<'_> {
 
     /// Each auxiliary's equation and each level's rate.
     pub fn equations(&self) -> Vec<Equation<'_>> {
-        let auxes = self.program.step.iter().filter_map(|op| match &op.kind {
-            CompiledKind::Eval(code) => Some(Equation { var: op.var, code }),
-            _ => None,
-        });
+        let auxes = self
+            .program
+            .step
+            .ops
+            .iter()
+            .filter_map(|op| match &op.kind {
+                CompiledKind::Eval(code) => Some(Equation { var: op.var, code }),
+                _ => None,
+            });
         let rates = self
             .program
             .rates
@@ -68,6 +73,7 @@ impl Simulation<'_> {
     pub fn followers(&self) -> Vec<Follower<'_>> {
         self.program
             .step
+            .ops
             .iter()
             .filter_map(|op| {
                 let argument = match &op.kind {

@@ -5,9 +5,10 @@ use super::hidden::Memory;
 use super::integrate::Stages;
 use super::settings::{RunSettings, TimeGrid};
 use crate::eval::compile::{
-    Code, CompiledCommit, CompiledKind, CompiledOp, Tree, compile, compile_commit, compile_op,
+    Closure, Code, CompiledCommit, CompiledKind, CompiledOp, Scratch, Tree, compile,
+    compile_commit, compile_equation, compile_op,
 };
-use crate::eval::{Lowered, Op, Slot, TIME_SLOT};
+use crate::eval::{Lowered, Op, OpKind, Slot, TIME_SLOT};
 use crate::model::{Method, VarId};
 use crate::output::Sink;
 use std::io;
@@ -90,26 +91,35 @@ pub(super) enum Phase {
 
 /// A lowered program compiled for running.
 pub(super) struct Program {
-    init: Vec<CompiledOp>,
-    pub(super) step: Vec<CompiledOp>,
-    pub(super) stage: Vec<CompiledOp>,
+    init: Block,
+    pub(super) step: Block,
+    pub(super) stage: Block,
     pub(super) commits: Vec<CompiledCommit>,
     pub(super) rates: Vec<(Code, VarId)>,
     pub(super) first_level: usize,
     pub(super) level_count: usize,
+    /// Whether every rate reads only slots that are not levels, so that Euler can update the
+    /// levels in place.
+    pub(super) rates_read_no_level: bool,
+    /// The slots of the levels and auxiliaries, which ops must leave finite.
+    checked: std::ops::Range<usize>,
+    /// The slot vector before the run: the lowered slots, then the scratch slots of sums.
+    initial: Vec<f64>,
 }
 
 impl Program {
     fn new(lowered: &Lowered) -> Program {
+        let levels =
+            lowered.layout.first_level..lowered.layout.first_level + lowered.layout.level_count;
         let tree = Tree {
             nodes: &lowered.nodes,
             tables: &lowered.tables,
         };
-        let ops = |ops: &[Op]| ops.iter().map(|op| compile_op(&tree, op)).collect();
+        let mut scratch = Scratch::new(lowered.initial.len());
         Program {
-            init: ops(&lowered.init_ops),
-            step: ops(&lowered.step_ops),
-            stage: ops(&lowered.stage_ops),
+            init: Block::new(&tree, &lowered.init_ops, &mut scratch),
+            step: Block::new(&tree, &lowered.step_ops, &mut scratch),
+            stage: Block::new(&tree, &lowered.stage_ops, &mut scratch),
             commits: lowered
                 .commit_ops
                 .iter()
@@ -122,6 +132,52 @@ impl Program {
                 .collect(),
             first_level: lowered.layout.first_level,
             level_count: lowered.layout.level_count,
+            rates_read_no_level: !lowered
+                .rates
+                .iter()
+                .any(|&(rate, _)| lowered.reads_any(rate, &levels)),
+            checked: lowered.layout.first_level..lowered.layout.len - lowered.hidden_count,
+            initial: [&lowered.initial[..], scratch.values()].concat(),
+        }
+    }
+}
+
+/// A program's ops, and the form the loop runs them in: runs of auxiliaries as bare closures
+/// between the once-per-step states, so that an auxiliary costs one call and one store.
+pub(super) struct Block {
+    pub(super) ops: Vec<CompiledOp>,
+    segments: Vec<Segment>,
+}
+
+enum Segment {
+    /// Once-per-step states: `ops[range]`.
+    Hidden(std::ops::Range<usize>),
+    /// Auxiliaries: target slot and equation.
+    Evals(Vec<(usize, Closure)>),
+}
+
+impl Block {
+    fn new(tree: &Tree, ops: &[Op], scratch: &mut Scratch) -> Block {
+        let mut segments = Vec::new();
+        let mut start = 0;
+        for run in ops.chunk_by(|a, b| a.kind.once_per_step() == b.kind.once_per_step()) {
+            let range = start..start + run.len();
+            start = range.end;
+            if run[0].kind.once_per_step() {
+                segments.push(Segment::Hidden(range));
+                continue;
+            }
+            let mut evals = Vec::new();
+            for op in run {
+                if let OpKind::Eval(a) = op.kind {
+                    compile_equation(tree, a, op.target as usize, scratch, &mut evals);
+                }
+            }
+            segments.push(Segment::Evals(evals));
+        }
+        Block {
+            ops: ops.iter().map(|op| compile_op(tree, op)).collect(),
+            segments,
         }
     }
 }
@@ -154,12 +210,13 @@ impl<'p> Simulation<'p> {
     ) -> Result<Self, String> {
         let grid = settings.grid().map_err(|e| e.message)?;
         let levels = lowered.layout.level_count;
+        let program = Program::new(lowered);
         Ok(Simulation {
             lowered,
-            program: Program::new(lowered),
+            values: program.initial.clone(),
+            program,
             grid,
             method: settings.method,
-            values: lowered.initial.clone(),
             history: vec![0.0; lowered.history_len],
             seed: settings.seed,
             evaluations: 0,
@@ -254,7 +311,7 @@ impl<'p> Simulation<'p> {
     }
 
     fn initialize(&mut self) -> Result<(), RunError> {
-        self.values.copy_from_slice(&self.lowered.initial);
+        self.values.copy_from_slice(&self.program.initial);
         self.history.fill(0.0);
         self.set_time(0.0);
         self.run_ops(Ops::Init, Phase::Init)
@@ -276,7 +333,7 @@ impl<'p> Simulation<'p> {
     }
 
     pub(super) fn run_ops(&mut self, which: Ops, phase: Phase) -> Result<(), RunError> {
-        let ops = match which {
+        let block = match which {
             Ops::Init => &self.program.init,
             Ops::Step => &self.program.step,
             Ops::Stage => &self.program.stage,
@@ -286,23 +343,36 @@ impl<'p> Simulation<'p> {
             dt: self.grid.dt,
             seed: self.seed,
         };
-        for op in ops {
-            let value = match &op.kind {
-                CompiledKind::Eval(code) => code.eval(&self.values),
-                _ if matches!(phase, Phase::Frozen) => continue,
+        for segment in &block.segments {
+            match segment {
+                Segment::Evals(evals) => {
+                    for (target, equation) in evals {
+                        self.values[*target] = equation(&self.values);
+                    }
+                }
+                Segment::Hidden(_) if matches!(phase, Phase::Frozen) => {}
                 // A hidden state is checked where it is used: it may sit in an IF branch
                 // that is not taken (IF(X > 0, DERIVN(LN(X), 1), 0)).
-                hidden => {
-                    self.values[op.target] = memory.value(hidden, phase, &self.values);
-                    continue;
+                Segment::Hidden(range) => {
+                    for op in &block.ops[range.clone()] {
+                        self.values[op.target] = memory.value(&op.kind, phase, &self.values);
+                    }
                 }
-            };
-            if !value.is_finite() {
-                return Err(self.not_finite(op.var, Quantity::Value, value));
             }
-            self.values[op.target] = value;
         }
-        Ok(())
+        // Checked once for the whole program rather than per op: each auxiliary is written
+        // once, so the first op in order whose value is not finite is the one that failed.
+        if all_finite(&self.values[self.program.checked.clone()]) {
+            return Ok(());
+        }
+        let failed = block.ops.iter().find(|op| {
+            matches!(op.kind, CompiledKind::Eval(_)) && !self.values[op.target].is_finite()
+        });
+        match failed {
+            Some(op) => Err(self.not_finite(op.var, Quantity::Value, self.values[op.target])),
+            // Only a value no op of this program wrote (a level between two stages).
+            None => Ok(()),
+        }
     }
 
     pub(super) fn not_finite(&self, var: VarId, what: Quantity, value: f64) -> RunError {
@@ -313,4 +383,9 @@ impl<'p> Simulation<'p> {
             value,
         }
     }
+}
+
+/// Whether no value is NaN or infinite; branch-free so that it vectorises.
+pub(super) fn all_finite(values: &[f64]) -> bool {
+    values.iter().fold(true, |ok, x| ok & x.is_finite())
 }
