@@ -245,16 +245,20 @@ impl Scratch {
 }
 
 /// Whether a chain is better run as one sum closure: from three terms, or two that would
-/// otherwise each need a call of their own (STEP, a negation); `a ± b*c` over slots is
-/// already a single closure.
-fn worth_a_sum(tree: &Tree, chain: &[(f64, Arg)]) -> bool {
+/// otherwise need a second call (for the scale, a STEP or a negation); `a ± b*c` over slots
+/// is already a single closure.
+fn worth_a_sum(tree: &Tree, chain: &[(f64, Arg)], scaled: bool) -> bool {
     let needs_a_call = |&(_, a): &(f64, Arg)| {
         matches!(
             a.is_node().then(|| tree.nodes[a.index()]),
             Some(Node::Step(..) | Node::Neg(_))
         )
     };
-    chain.len() >= 3 || (chain.len() == 2 && chain.iter().all(needs_a_call))
+    match chain.len() {
+        0 | 1 => false,
+        2 => scaled || chain.iter().all(needs_a_call),
+        _ => true,
+    }
 }
 
 /// Compiles the equation `a` for slot `target` into `out`: first the scratch values that the
@@ -273,7 +277,7 @@ pub fn compile_equation(
     out: &mut Vec<(usize, Closure)>,
 ) {
     let (scale, chain) = scaled_chain(tree, a);
-    let equation = if worth_a_sum(tree, &chain) {
+    let equation = if worth_a_sum(tree, &chain, scale.is_some()) {
         let scale = scale.unwrap_or(scratch.one());
         let terms = chain
             .into_iter()
@@ -291,7 +295,7 @@ fn scaled_chain(tree: &Tree, a: Arg) -> (Option<usize>, Vec<(f64, Arg)>) {
     if let Some(Node::Mul(x, y)) = a.is_node().then(|| tree.nodes[a.index()]) {
         for (scale, rest) in [(x, y), (y, x)] {
             let chain = chain(tree, rest);
-            if let (Some(scale), true) = (scale.as_slot(), worth_a_sum(tree, &chain)) {
+            if let (Some(scale), true) = (scale.as_slot(), worth_a_sum(tree, &chain, true)) {
                 return (Some(scale as usize), chain);
             }
         }
@@ -338,12 +342,29 @@ fn sum_term(
         }
     };
     match term.is_node().then(|| tree.nodes[term.index()]) {
-        Some(Node::Mul(x, y)) => Term::Product(sign, slot(x), slot(y)),
+        // Factors that a closure fetches without a call stay in one closure for the term.
+        Some(Node::Mul(x, y)) if !(fetched(tree, x) && fetched(tree, y)) || both_slots(x, y) => {
+            Term::Product(sign, slot(x), slot(y))
+        }
         Some(Node::Step(h, t0)) => Term::Step(sign, slot(h), slot(t0)),
         _ => {
             let x = slot(term);
             Term::Product(sign, x, scratch.one())
         }
+    }
+}
+
+fn both_slots(x: Arg, y: Arg) -> bool {
+    x.as_slot().is_some() && y.as_slot().is_some()
+}
+
+/// Whether `with_operand` fetches `a` in place rather than calling a closure for it.
+fn fetched(tree: &Tree, a: Arg) -> bool {
+    match a.is_node().then(|| tree.nodes[a.index()]) {
+        None => true,
+        Some(Node::Mul(x, y)) => both_slots(x, y),
+        Some(Node::Abs(x) | Node::Sign(x)) => x.as_slot().is_some(),
+        Some(_) => false,
     }
 }
 
@@ -653,4 +674,120 @@ fn with_pair(tree: &Tree, a: Arg, b: Arg, then: impl Pair) -> Closure {
         }
     }
     with_operand(tree, a, First { tree, b, then })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SLOTS: usize = 10;
+
+    /// Values that take every rounding and special case: signed zeros, huge products,
+    /// subnormals, infinities and NaN.
+    const SPECIAL: [f64; 10] = [
+        0.0,
+        -0.0,
+        1.5,
+        -2.25,
+        0.1,
+        1e308,
+        -1e308,
+        5e-324,
+        f64::INFINITY,
+        f64::NAN,
+    ];
+
+    fn slot(s: usize) -> Arg {
+        Arg::slot(s as u32)
+    }
+
+    /// Adds `node` to the arena and returns it as an operand.
+    fn add(nodes: &mut Vec<Node>, node: Node) -> Arg {
+        nodes.push(node);
+        Arg::node(nodes.len() as u32 - 1)
+    }
+
+    /// The equation through `compile_equation` (scratch ops first) and as one nested
+    /// closure, on the same values.
+    fn both(nodes: &[Node], root: Arg, values: &[f64]) -> (f64, f64) {
+        let tree = Tree { nodes, tables: &[] };
+        let nested = compile_closure(&tree, root)(values);
+        let mut scratch = Scratch::new(values.len());
+        let mut program = Vec::new();
+        compile_equation(&tree, root, values.len() + 100, &mut scratch, &mut program);
+        let mut slots = [values, scratch.values(), &[0.0; 101][..]].concat();
+        for (target, equation) in &program {
+            slots[*target] = equation(&slots);
+        }
+        (nested, slots[values.len() + 100])
+    }
+
+    /// Equations whose roots are sums: with negations, STEPs (on and before their time),
+    /// scales, products of three, a function of a sum, and a STEP whose height is a sum.
+    fn sums() -> (Vec<Node>, Vec<Arg>) {
+        let mut n = Vec::new();
+        let bc = add(&mut n, Node::Mul(slot(3), slot(4)));
+        let a_bc = add(&mut n, Node::Sub(slot(2), bc));
+        let neg_d = add(&mut n, Node::Neg(slot(5)));
+        let plus_neg = add(&mut n, Node::Add(a_bc, neg_d));
+        let step = add(&mut n, Node::Step(slot(6), slot(7)));
+        let minus_step = add(&mut n, Node::Sub(plus_neg, step));
+        let first = add(&mut n, Node::Add(minus_step, slot(8)));
+        let scaled = add(&mut n, Node::Mul(slot(9), first));
+        let abs = add(&mut n, Node::Abs(slot(3)));
+        let triple = add(&mut n, Node::Mul(bc, abs));
+        let sine = add(&mut n, Node::Sin(a_bc));
+        let with_calls = add(&mut n, Node::Add(triple, sine));
+        let with_calls = add(&mut n, Node::Sub(with_calls, slot(2)));
+        let neg_a = add(&mut n, Node::Neg(slot(2)));
+        let neg_neg = add(&mut n, Node::Neg(neg_a));
+        let negations = add(&mut n, Node::Sub(neg_a, neg_neg));
+        let high = add(&mut n, Node::Step(a_bc, slot(7)));
+        let steps = add(&mut n, Node::Add(high, step));
+        let two_scaled = add(&mut n, Node::Mul(plus_neg, slot(9)));
+        let roots = vec![first, scaled, with_calls, negations, steps, two_scaled];
+        (n, roots)
+    }
+
+    #[test]
+    fn sums_are_bit_for_bit_the_nested_closures() {
+        let (nodes, roots) = sums();
+        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+        for _ in 0..20_000 {
+            let mut values = [0.0; SLOTS];
+            for v in values.iter_mut() {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                *v = SPECIAL[(state >> 33) as usize % SPECIAL.len()];
+            }
+            values[DT_SLOT as usize] = 0.25;
+            for &root in &roots {
+                let (nested, fused) = both(&nodes, root, &values);
+                assert!(
+                    nested.to_bits() == fused.to_bits() || (nested.is_nan() && fused.is_nan()),
+                    "{nested} vs {fused} at {values:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_sum_is_one_closure_with_its_calls_computed_before() {
+        let (nodes, roots) = sums();
+        let tree = Tree {
+            nodes: &nodes,
+            tables: &[],
+        };
+        let count = |root| {
+            let mut scratch = Scratch::new(SLOTS);
+            let mut program = Vec::new();
+            compile_equation(&tree, root, 0, &mut scratch, &mut program);
+            program.len()
+        };
+        // a - b*c + -d - STEP(h, t0) + e: one closure, no scratch.
+        assert_eq!(count(roots[0]), 1);
+        // b*c*ABS(b) + SIN(a - b*c) - a: both calls first, then the sum.
+        assert_eq!(count(roots[2]), 3);
+    }
 }

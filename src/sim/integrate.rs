@@ -109,10 +109,13 @@ impl Simulation<'_> {
     fn euler_in_place(&mut self, levels: std::ops::Range<usize>, n: u64) -> Result<(), RunError> {
         self.evaluations += 1;
         let dt = self.grid.dt;
+        let mut finite = true;
         for (level, (rate, _)) in levels.clone().zip(&self.program.rates) {
-            self.values[level] += dt * rate.eval(&self.values);
+            let next = self.values[level] + dt * rate.eval(&self.values);
+            finite &= next.is_finite();
+            self.values[level] = next;
         }
-        if all_finite(&self.values[levels.clone()]) {
+        if finite {
             return Ok(());
         }
         let rates = self.program.rates.iter();

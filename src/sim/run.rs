@@ -360,11 +360,13 @@ impl<'p> Simulation<'p> {
                 }
             }
         }
-        // Checked once for the whole program rather than per op: each auxiliary is written
-        // once, so the first op in order whose value is not finite is the one that failed.
+        // Checked once for the whole program rather than per op, by a branch-free scan of
+        // the levels and auxiliaries (measured faster than checking each value as it is made).
         if all_finite(&self.values[self.program.checked.clone()]) {
             return Ok(());
         }
+        // Each auxiliary is written once, so the first op in order whose value is not finite
+        // is the one that failed.
         let failed = block.ops.iter().find(|op| {
             matches!(op.kind, CompiledKind::Eval(_)) && !self.values[op.target].is_finite()
         });
