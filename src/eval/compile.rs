@@ -378,8 +378,8 @@ enum Term {
 }
 
 /// `v[scale] * Σ sign*v[x]*v[y]`, added left to right from -0 (the identity of `+`, so the
-/// first term keeps its sign even when it is -0). Short sums get a closure per length, whose
-/// loop is unrolled: no loop branch to mispredict where sums of different lengths alternate.
+/// first term keeps its sign even when it is -0). Short sums get a closure per length with
+/// the loop unrolled, so there is no loop-exit branch to predict (measured no slower).
 fn sum(scale: usize, terms: Vec<Term>) -> Closure {
     fn sized<const N: usize>(scale: usize, terms: &[Term]) -> Closure {
         let terms: [Term; N] = std::array::from_fn(|i| terms[i]);
