@@ -28,6 +28,9 @@ pub struct Lowered {
     pub init_ops: Vec<Op>,
     /// Auxiliaries and hidden states at the start of a step, in dependency order.
     pub step_ops: Vec<Op>,
+    /// Auxiliaries that only the output reads and that cannot fail, in dependency order:
+    /// computed after `step_ops` only at the steps whose values are seen.
+    pub output_ops: Vec<Op>,
     /// What later integrator stages recompute: the step ops that the rates need, less the
     /// once-per-step hidden states.
     pub stage_ops: Vec<Op>,
@@ -117,14 +120,14 @@ pub fn lower(
         .filter(|(r, op)| !op.kind.once_per_step() && needed.contains(r))
         .map(|(_, op)| *op)
         .collect();
-    let rates = model
+    let rates: Vec<(Arg, VarId)> = model
         .levels()
         .map(|v| {
             let rate = model.vars[v].rate().expect("a level has a flow");
             (lowerer.expr(&rate), v)
         })
         .collect();
-    let commit_ops = (0..model.hidden.len())
+    let commit_ops: Vec<Commit> = (0..model.hidden.len())
         .filter_map(|h| lowerer.commit(h))
         .collect();
     let history_len = lowerer.memory.iter().map(|m| m.len).sum::<u32>() as usize;
@@ -135,11 +138,20 @@ pub fn lower(
         ..
     } = lowerer;
     let breaks = break_times(&nodes, &values, &constant, fixed.dt);
+    let (step_ops, output_ops) = split_outputs(
+        &nodes,
+        step_ops,
+        &rates,
+        &commit_ops,
+        &layout,
+        model.hidden.len(),
+    );
     Ok(Lowered {
         nodes,
         initial: values,
         init_ops,
         step_ops,
+        output_ops,
         stage_ops,
         rates,
         commit_ops,
@@ -152,19 +164,104 @@ pub fn lower(
 }
 
 impl Lowered {
-    /// Whether the expression `a` reads any slot in `slots` (walked without recursion: sums
-    /// can be hundreds of thousands of terms deep).
+    /// Whether the expression `a` reads any slot in `slots`.
     pub fn reads_any(&self, a: Arg, slots: &std::ops::Range<usize>) -> bool {
-        let mut pending = vec![a];
-        while let Some(a) = pending.pop() {
-            match a.as_slot() {
-                Some(s) if slots.contains(&(s as usize)) => return true,
-                Some(_) => {}
-                None => pending.extend(self.nodes[a.index()].args()),
-            }
-        }
-        false
+        !visit(&self.nodes, a, &mut |x| match x.as_slot() {
+            Some(s) => !slots.contains(&(s as usize)),
+            None => true,
+        })
     }
+}
+
+/// Calls `f` on every operand in the expression `a`, `a` included, while it returns true;
+/// false if it stopped. Walked without recursion: sums can be 100,000s of terms deep.
+fn visit(nodes: &[Node], a: Arg, f: &mut impl FnMut(Arg) -> bool) -> bool {
+    let mut pending = vec![a];
+    while let Some(a) = pending.pop() {
+        if !f(a) {
+            return false;
+        }
+        if a.is_node() {
+            pending.extend(nodes[a.index()].args());
+        }
+    }
+    true
+}
+
+/// Splits off the auxiliaries that only the output reads and that cannot fail: they are
+/// computed only at the steps whose values are seen. Nothing is lost by skipping them
+/// between: no other value depends on them, and with finite inputs (which every other value
+/// is checked to be) they are finite, so they cannot stop a run.
+fn split_outputs(
+    nodes: &[Node],
+    ops: Vec<Op>,
+    rates: &[(Arg, VarId)],
+    commits: &[Commit],
+    layout: &Layout,
+    hidden_count: usize,
+) -> (Vec<Op>, Vec<Op>) {
+    let hidden = layout.len - hidden_count..layout.len;
+    let mut read = vec![false; layout.len];
+    // Literal slots lie past the layout; they are never an op's target.
+    let mark = |a: Arg, read: &mut Vec<bool>| {
+        visit(nodes, a, &mut |x| {
+            if let Some(s) = x.as_slot().filter(|&s| (s as usize) < read.len()) {
+                read[s as usize] = true;
+            }
+            true
+        });
+    };
+    for &(rate, _) in rates {
+        mark(rate, &mut read);
+    }
+    for commit in commits {
+        mark(commit.arg(), &mut read);
+    }
+    let mut deferred = vec![false; ops.len()];
+    // Readers come after what they read, so walking back sees every reader of an op first.
+    for (i, op) in ops.iter().enumerate().rev() {
+        match op.kind {
+            OpKind::Eval(a) if !read[op.target as usize] && cannot_fail(nodes, a, &hidden) => {
+                deferred[i] = true;
+            }
+            ref kind => kind.args().for_each(|a| mark(a, &mut read)),
+        }
+    }
+    let (outputs, every_step): (Vec<_>, Vec<_>) = ops
+        .into_iter()
+        .zip(deferred)
+        .partition(|&(_, deferred)| deferred);
+    let ops = |pairs: Vec<(Op, bool)>| pairs.into_iter().map(|(op, _)| op).collect();
+    (ops(every_step), ops(outputs))
+}
+
+/// Whether `a` is finite whenever its inputs are: it uses only operations that cannot
+/// overflow or leave their domain, and no hidden state (which is checked only where used).
+fn cannot_fail(nodes: &[Node], a: Arg, hidden: &std::ops::Range<usize>) -> bool {
+    visit(nodes, a, &mut |x| match x.as_slot() {
+        Some(s) => !hidden.contains(&(s as usize)),
+        None => matches!(
+            nodes[x.index()],
+            Node::Neg(_)
+                | Node::Not(_)
+                | Node::Eq(..)
+                | Node::Ne(..)
+                | Node::Lt(..)
+                | Node::Le(..)
+                | Node::Gt(..)
+                | Node::Ge(..)
+                | Node::And(..)
+                | Node::Or(..)
+                | Node::If(..)
+                | Node::Abs(_)
+                | Node::Sign(_)
+                | Node::Min(..)
+                | Node::Max(..)
+                | Node::Int(_)
+                | Node::Round(_)
+                | Node::Step(..)
+        ),
+    })
 }
 
 fn break_times(nodes: &[Node], values: &[f64], fixed: &[bool], dt: f64) -> Vec<f64> {

@@ -227,6 +227,34 @@ impl OpKind {
     pub fn once_per_step(&self) -> bool {
         !matches!(self, OpKind::Eval(_))
     }
+
+    /// The expressions the op evaluates.
+    pub fn args(&self) -> impl Iterator<Item = Arg> {
+        let (a, b, c) = match *self {
+            OpKind::Eval(a)
+            | OpKind::Derivn { arg: a, .. }
+            | OpKind::Previous { init: a, .. }
+            | OpKind::Initial { x: a, .. }
+            | OpKind::Pipeline { init: a, .. } => (a, None, None),
+            OpKind::Noise { a, b, .. } => (a, Some(b), None),
+            OpKind::Pulse {
+                volume,
+                first,
+                interval,
+            } => (volume, Some(first), Some(interval)),
+        };
+        [Some(a), b, c].into_iter().flatten()
+    }
+}
+
+impl Commit {
+    /// The expression the commit records.
+    pub fn arg(&self) -> Arg {
+        match *self {
+            Commit::Previous { x, .. } => x,
+            Commit::Pipeline { input, .. } => input,
+        }
+    }
 }
 
 /// Where each kind of value lives in the slot vector.

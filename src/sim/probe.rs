@@ -27,7 +27,7 @@ impl Simulation<'_> {
             if n > 0 {
                 self.advance_and_start(n)?;
             }
-            if n % grid.save_stride == 0 || n == grid.steps {
+            if grid.saved(n) {
                 sample(self);
             }
         }
@@ -52,15 +52,11 @@ impl Simulation<'_> {
 
     /// Each auxiliary's equation and each level's rate.
     pub fn equations(&self) -> Vec<Equation<'_>> {
-        let auxes = self
-            .program
-            .step
-            .ops
-            .iter()
-            .filter_map(|op| match &op.kind {
-                CompiledKind::Eval(code) => Some(Equation { var: op.var, code }),
-                _ => None,
-            });
+        let ops = self.program.step.ops.iter().chain(&self.program.output.ops);
+        let auxes = ops.filter_map(|op| match &op.kind {
+            CompiledKind::Eval(code) => Some(Equation { var: op.var, code }),
+            _ => None,
+        });
         let rates = self
             .program
             .rates

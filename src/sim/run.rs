@@ -73,6 +73,8 @@ const PROGRESS_MASK: u64 = (1 << 16) - 1;
 pub(super) enum Ops {
     Init,
     Step,
+    /// The auxiliaries only the output reads, after `Step` at the steps whose values are seen.
+    Output,
     Stage,
 }
 
@@ -93,6 +95,7 @@ pub(super) enum Phase {
 pub(super) struct Program {
     init: Block,
     pub(super) step: Block,
+    pub(super) output: Block,
     pub(super) stage: Block,
     pub(super) commits: Vec<CompiledCommit>,
     pub(super) rates: Vec<(Code, VarId)>,
@@ -119,6 +122,7 @@ impl Program {
         Program {
             init: Block::new(&tree, &lowered.init_ops, &mut scratch),
             step: Block::new(&tree, &lowered.step_ops, &mut scratch),
+            output: Block::new(&tree, &lowered.output_ops, &mut scratch),
             stage: Block::new(&tree, &lowered.stage_ops, &mut scratch),
             commits: lowered
                 .commit_ops
@@ -249,9 +253,9 @@ impl<'p> Simulation<'p> {
         sink.begin(&self.columns)?;
         let grid = self.grid;
         for n in 0..=grid.steps {
-            self.start_step(n)?;
-            // Every save interval, and the stop time even when it falls between two.
-            if n % grid.save_stride == 0 || n == grid.steps {
+            let saved = grid.saved(n);
+            self.start_step(n, saved)?;
+            if saved {
                 self.emit(sink)?;
             }
             if n == grid.steps {
@@ -272,22 +276,26 @@ impl<'p> Simulation<'p> {
         self.initialize()?;
         let last = n.min(self.grid.steps);
         for k in 0..last {
-            self.start_step(k)?;
+            self.start_step(k, false)?;
             self.advance(k)?;
         }
-        self.start_step(last)
+        self.start_step(last, true)
     }
 
-    /// Advances from step `n - 1` and starts step `n`.
+    /// Advances from step `n - 1` and starts step `n`, complete if it is a saved row.
     pub(super) fn advance_and_start(&mut self, n: u64) -> Result<(), RunError> {
         self.advance(n - 1)?;
-        self.start_step(n)
+        self.start_step(n, self.grid.saved(n))
     }
 
-    /// The step's start: TIME, the auxiliaries and hidden states, then what they record.
-    fn start_step(&mut self, n: u64) -> Result<(), RunError> {
+    /// The step's start: TIME, the auxiliaries and hidden states, then what they record;
+    /// the auxiliaries only the output reads if the step's values are `seen`.
+    fn start_step(&mut self, n: u64, seen: bool) -> Result<(), RunError> {
         self.set_time(n as f64);
         self.run_ops(Ops::Step, Phase::StepStart(n))?;
+        if seen {
+            self.run_ops(Ops::Output, Phase::StepStart(n))?;
+        }
         self.commit(n);
         Ok(())
     }
@@ -336,6 +344,7 @@ impl<'p> Simulation<'p> {
         let block = match which {
             Ops::Init => &self.program.init,
             Ops::Step => &self.program.step,
+            Ops::Output => &self.program.output,
             Ops::Stage => &self.program.stage,
         };
         let mut memory = Memory {

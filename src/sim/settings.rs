@@ -164,6 +164,12 @@ pub struct TimeGrid {
 }
 
 impl TimeGrid {
+    /// Whether step `n` is a saved row: every save interval, and the stop time even when it
+    /// falls between two.
+    pub fn saved(&self, n: u64) -> bool {
+        n.is_multiple_of(self.save_stride) || n == self.steps
+    }
+
     pub fn new(start: f64, dt: f64, steps: u64, save_stride: u64) -> Self {
         let per_unit = whole_multiple(1.0, dt).map(|m| m as f64);
         TimeGrid {

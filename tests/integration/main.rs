@@ -11,6 +11,7 @@ mod gallery;
 mod golden;
 mod lenient;
 mod library;
+mod program;
 mod reference;
 mod repl;
 mod structure;
