@@ -76,13 +76,50 @@ fn events_before(t: f64, first: f64, interval: f64) -> f64 {
     if t <= first {
         0.0
     } else {
-        ((t - first) / interval).ceil()
+        ceil_of_positive((t - first) / interval)
     }
+}
+
+/// `x.ceil()` for `x >= 0`, without the call to libm that `ceil` costs on baseline x86-64
+/// (PULSE takes two a step). Below 2^52 the truncation is exact and so is the adjustment;
+/// larger values, infinities and NaN go to `ceil` itself.
+fn ceil_of_positive(x: f64) -> f64 {
+    const EXACT: f64 = (1u64 << 52) as f64;
+    if !(x < EXACT) {
+        return x.ceil();
+    }
+    let whole = x as i64 as f64;
+    if whole < x { whole + 1.0 } else { whole }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn ceiling_of_positive_numbers_is_ceil() {
+        let mut x = 1e-300_f64;
+        while x < 1e20 {
+            for y in [x, x.next_up(), x.next_down(), x.floor(), x.floor() + 0.5] {
+                if y >= 0.0 {
+                    assert_eq!(ceil_of_positive(y).to_bits(), y.ceil().to_bits(), "{y}");
+                }
+            }
+            x *= 1.37;
+        }
+        for y in [
+            0.0,
+            5e-324,
+            0.5,
+            1.0,
+            4503599627370495.5,
+            4503599627370496.0,
+            f64::INFINITY,
+        ] {
+            assert_eq!(ceil_of_positive(y).to_bits(), y.ceil().to_bits(), "{y}");
+        }
+        assert!(ceil_of_positive(f64::NAN).is_nan());
+    }
 
     #[test]
     fn sign_of_zero_is_zero() {
