@@ -85,7 +85,7 @@ fn events_before(t: f64, first: f64, interval: f64) -> f64 {
 /// larger values, infinities and NaN go to `ceil` itself.
 fn ceil_of_positive(x: f64) -> f64 {
     const EXACT: f64 = (1u64 << 52) as f64;
-    if !(x < EXACT) {
+    if x.is_nan() || x >= EXACT {
         return x.ceil();
     }
     let whole = x as i64 as f64;
