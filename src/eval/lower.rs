@@ -140,6 +140,7 @@ pub fn lower(
     let breaks = break_times(&nodes, &values, &constant, fixed.dt);
     let (step_ops, output_ops) = split_outputs(
         &nodes,
+        &values,
         step_ops,
         &rates,
         &commit_ops,
@@ -194,6 +195,7 @@ fn visit(nodes: &[Node], a: Arg, f: &mut impl FnMut(Arg) -> bool) -> bool {
 /// is checked to be) they are finite, so they cannot stop a run.
 fn split_outputs(
     nodes: &[Node],
+    values: &[f64],
     ops: Vec<Op>,
     rates: &[(Arg, VarId)],
     commits: &[Commit],
@@ -221,7 +223,9 @@ fn split_outputs(
     // Readers come after what they read, so walking back sees every reader of an op first.
     for (i, op) in ops.iter().enumerate().rev() {
         match op.kind {
-            OpKind::Eval(a) if !read[op.target as usize] && cannot_fail(nodes, a, &hidden) => {
+            OpKind::Eval(a)
+                if !read[op.target as usize] && cannot_fail(nodes, a, &hidden, values) =>
+            {
                 deferred[i] = true;
             }
             ref kind => kind.args().for_each(|a| mark(a, &mut read)),
@@ -236,10 +240,12 @@ fn split_outputs(
 }
 
 /// Whether `a` is finite whenever its inputs are: it uses only operations that cannot
-/// overflow or leave their domain, and no hidden state (which is checked only where used).
-fn cannot_fail(nodes: &[Node], a: Arg, hidden: &std::ops::Range<usize>) -> bool {
+/// overflow or leave their domain, no hidden state (which is checked only where used), and
+/// no literal that is not finite (folding `1/K` with K = 0 makes one; such a literal is
+/// checked only where an auxiliary picks it).
+fn cannot_fail(nodes: &[Node], a: Arg, hidden: &std::ops::Range<usize>, values: &[f64]) -> bool {
     visit(nodes, a, &mut |x| match x.as_slot() {
-        Some(s) => !hidden.contains(&(s as usize)),
+        Some(s) => !hidden.contains(&(s as usize)) && values[s as usize].is_finite(),
         None => matches!(
             nodes[x.index()],
             Node::Neg(_)
