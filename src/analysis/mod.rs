@@ -7,7 +7,7 @@ pub use stability::{StabilityReport, stability};
 
 use crate::sim::Simulation;
 use crate::sim::linear::LinearError;
-use nalgebra::{Complex, DMatrix, DVector};
+use nalgebra::{Complex, DMatrix, DVector, Schur};
 
 /// The model linearized at one time.
 #[derive(Debug, Clone)]
@@ -55,9 +55,9 @@ pub fn linearize(
 ) -> Result<Linearization, LinearError> {
     let jacobian = sim.jacobian(true)?;
     let modes = if shares {
-        modes(&jacobian)
+        modes(&jacobian)?
     } else {
-        eigenvalues(&jacobian)
+        eigenvalues(&jacobian)?
             .into_iter()
             .map(|eigenvalue| Mode {
                 eigenvalue,
@@ -74,29 +74,41 @@ pub fn linearize(
 }
 
 /// Eigenvalues (sorted fastest first, conjugates together) and their eigenvectors' shares.
-pub fn modes(jacobian: &DMatrix<f64>) -> Vec<Mode> {
-    eigenvalues(jacobian)
+pub fn modes(jacobian: &DMatrix<f64>) -> Result<Vec<Mode>, LinearError> {
+    Ok(eigenvalues(jacobian)?
         .into_iter()
         .map(|eigenvalue| Mode {
             eigenvalue,
             shares: shares(&eigenvector(jacobian, eigenvalue)),
         })
-        .collect()
+        .collect())
 }
 
 /// The eigenvalues, fastest first, each conjugate pair with the positive imaginary part first.
-fn eigenvalues(jacobian: &DMatrix<f64>) -> Vec<Complex<f64>> {
+///
+/// nalgebra's own `complex_eigenvalues` iterates until the QR algorithm converges, which on a
+/// Jacobian with NaN or infinite entries is never: those are refused, and the iterations are
+/// bounded (the Francis steps take a few per eigenvalue).
+fn eigenvalues(jacobian: &DMatrix<f64>) -> Result<Vec<Complex<f64>>, LinearError> {
     if jacobian.is_empty() {
-        return Vec::new();
+        return Ok(Vec::new());
     }
-    let mut eigenvalues: Vec<Complex<f64>> = jacobian
-        .clone()
-        .complex_eigenvalues()
-        .iter()
-        .copied()
-        .collect();
+    if jacobian.iter().any(|x| !x.is_finite()) {
+        return Err(LinearError::Unsupported(
+            "the Jacobian has entries that are not finite (a rate with a kink, a division by \
+             zero or an overflow at this state), so it has no eigenvalues"
+                .into(),
+        ));
+    }
+    let iterations = 1000 + 100 * jacobian.nrows();
+    let schur = Schur::try_new(jacobian.clone(), f64::EPSILON, iterations).ok_or_else(|| {
+        LinearError::Unsupported(format!(
+            "the eigenvalues of the Jacobian did not converge in {iterations} QR iterations"
+        ))
+    })?;
+    let mut eigenvalues: Vec<Complex<f64>> = schur.complex_eigenvalues().iter().copied().collect();
     eigenvalues.sort_by(|a, b| b.norm().total_cmp(&a.norm()).then(b.im.total_cmp(&a.im)));
-    eigenvalues
+    Ok(eigenvalues)
 }
 
 /// The eigenvector of `eigenvalue` by inverse iteration on `A - (λ + ε)I`.

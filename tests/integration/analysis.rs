@@ -30,7 +30,7 @@ fn lapack_fixture() -> (DMatrix<f64>, Vec<(f64, f64)>) {
 #[test]
 fn ship_eigenvalues_agree_with_lapack() {
     let (jacobian, lapack) = lapack_fixture();
-    let ours = modes(&jacobian);
+    let ours = modes(&jacobian).unwrap();
     assert_eq!(ours.len(), lapack.len());
     for (mode, (re, im)) in ours.iter().zip(&lapack) {
         let z = mode.eigenvalue;
@@ -201,4 +201,28 @@ fn adaptive_methods_are_never_reported_unstable_by_dt() {
     let (linear, _) = ship().linearize(&RunRequest::default(), None).unwrap();
     assert!(analysis::stability(&linear, Method::Rk45, 0.5).stable());
     assert!(analysis::stability(&linear, Method::Ros2, 0.5).stable());
+}
+
+#[test]
+fn eigenvalues_of_a_jacobian_that_is_not_finite_are_refused() {
+    let jacobian = DMatrix::from_row_slice(2, 2, &[1.0, f64::NAN, 0.0, 2.0]);
+    let Err(e) = modes(&jacobian) else {
+        panic!("modes of a NaN Jacobian");
+    };
+    assert!(format!("{e:?}").contains("not finite"), "{e:?}");
+}
+
+#[test]
+fn eigenvalues_that_do_not_converge_stop_with_a_message_instead_of_hanging() {
+    let output = stockflow(&["check", "tests/analysis/no_convergence.lst"]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(output.status.success(), "{stderr}");
+    assert!(
+        format!("{stdout}{stderr}").contains("stability check skipped"),
+        "{stdout}{stderr}"
+    );
+    let output = stockflow(&["linearize", "tests/analysis/no_convergence.lst"]);
+    assert_eq!(output.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&output.stderr).contains("did not converge"));
 }
