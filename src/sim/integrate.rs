@@ -118,13 +118,9 @@ impl Simulation<'_> {
         if finite {
             return Ok(());
         }
-        let rates = self.program.rates.iter();
-        if let Some((rate, var)) = rates
-            .map(|(c, v)| (c.eval(&self.values), *v))
-            .find(|(r, _)| !r.is_finite())
-        {
-            return Err(self.not_finite(var, Quantity::Rate, rate));
-        }
+        // The rates read no level, so evaluating them again gives the same values: the
+        // general path names the first that is not finite, else a level overflowed.
+        self.rates(0)?;
         self.check_levels(levels, n + 1)
     }
 
