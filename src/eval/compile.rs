@@ -5,6 +5,7 @@
 //! node enum (docs/performance.md): each closure is a small function that needs only its own
 //! registers, and a slot operand is a plain load with no dispatch.
 
+use super::slots::{Checked, Reach};
 use super::{Arg, Commit, DT_SLOT, Node, Op, OpKind, TIME_SLOT};
 use crate::builtins;
 use crate::builtins::graph::Table;
@@ -377,37 +378,69 @@ enum Term {
     Step(f64, usize, usize),
 }
 
-/// `v[scale] * Σ sign*v[x]*v[y]`, added left to right from -0 (the identity of `+`, so the
-/// first term keeps its sign even when it is -0). Short sums get a closure per length with
-/// the loop unrolled, so there is no loop-exit branch to predict (measured no slower).
-fn sum(scale: usize, terms: Vec<Term>) -> Closure {
-    fn sized<const N: usize>(scale: usize, terms: &[Term]) -> Closure {
-        let terms: [Term; N] = std::array::from_fn(|i| terms[i]);
-        Box::new(move |v| v[scale] * add_terms(&terms, v))
-    }
-    match terms.len() {
-        2 => sized::<2>(scale, &terms),
-        3 => sized::<3>(scale, &terms),
-        4 => sized::<4>(scale, &terms),
-        5 => sized::<5>(scale, &terms),
-        6 => sized::<6>(scale, &terms),
-        7 => sized::<7>(scale, &terms),
-        8 => sized::<8>(scale, &terms),
-        _ => {
-            let terms = terms.into_boxed_slice();
-            Box::new(move |v| v[scale] * add_terms(&terms, v))
+impl Term {
+    fn reach(self) -> Reach {
+        match self {
+            Term::Product(_, x, y) => Reach::of([x, y]),
+            Term::Step(_, h, t0) => Reach::of([h, t0]).join(clock()),
         }
     }
 }
 
+/// The reach of code that reads TIME and DT.
+fn clock() -> Reach {
+    Reach::of([TIME_SLOT as usize, DT_SLOT as usize])
+}
+
+/// `v[scale] * Σ sign*v[x]*v[y]`, added left to right from -0 (the identity of `+`, so the
+/// first term keeps its sign even when it is -0). Short sums get a closure per length with
+/// the loop unrolled, so there is no loop-exit branch to predict (measured no slower).
+fn sum(scale: usize, terms: Vec<Term>) -> Closure {
+    let reach = terms
+        .iter()
+        .map(|term| term.reach())
+        .fold(Reach::of([scale]), Reach::join);
+    fn sized<const N: usize>(reach: Reach, scale: usize, terms: &[Term]) -> Closure {
+        let terms: [Term; N] = std::array::from_fn(|i| terms[i]);
+        Box::new(move |v| {
+            let v = reach.check(v);
+            // SAFETY: `v` was checked against the reach of `scale` and every term.
+            unsafe { v.load(scale) * add_terms(&terms, v) }
+        })
+    }
+    match terms.len() {
+        2 => sized::<2>(reach, scale, &terms),
+        3 => sized::<3>(reach, scale, &terms),
+        4 => sized::<4>(reach, scale, &terms),
+        5 => sized::<5>(reach, scale, &terms),
+        6 => sized::<6>(reach, scale, &terms),
+        7 => sized::<7>(reach, scale, &terms),
+        8 => sized::<8>(reach, scale, &terms),
+        _ => {
+            let terms = terms.into_boxed_slice();
+            Box::new(move |v| {
+                let v = reach.check(v);
+                // SAFETY: as for the sized sums.
+                unsafe { v.load(scale) * add_terms(&terms, v) }
+            })
+        }
+    }
+}
+
+/// # Safety
+/// `v` was checked against a reach covering every term.
 #[inline(always)]
-fn add_terms(terms: &[Term], v: &[f64]) -> f64 {
+unsafe fn add_terms(terms: &[Term], v: Checked) -> f64 {
     let mut total = -0.0;
     for &term in terms {
-        total += match term {
-            Term::Product(sign, x, y) => sign * (v[x] * v[y]),
-            Term::Step(sign, h, t0) => {
-                sign * builtins::step(v[h], v[t0], v[TIME_SLOT as usize], v[DT_SLOT as usize])
+        // SAFETY: the caller checked `v` against the reach of the terms.
+        total += unsafe {
+            match term {
+                Term::Product(sign, x, y) => sign * (v.load(x) * v.load(y)),
+                Term::Step(sign, h, t0) => {
+                    let (time, dt) = (v.load(TIME_SLOT as usize), v.load(DT_SLOT as usize));
+                    sign * builtins::step(v.load(h), v.load(t0), time, dt)
+                }
             }
         };
     }
@@ -480,27 +513,33 @@ fn closure(tree: &Tree, node: &Node) -> Closure {
             let table = tree.tables[table as usize].clone();
             unary(tree, x, move |x| table.step(x))
         }
-        Node::Step(h, t0) => time_function(tree, h, t0, |h, t0, v| {
-            builtins::step(h, t0, v[TIME_SLOT as usize], v[DT_SLOT as usize])
-        }),
-        Node::Ramp(slope, t0) => time_function(tree, slope, t0, |slope, t0, v| {
-            builtins::ramp(slope, t0, v[TIME_SLOT as usize])
+        Node::Step(h, t0) => time_function(tree, h, t0, builtins::step),
+        Node::Ramp(slope, t0) => time_function(tree, slope, t0, |slope, t0, time, _| {
+            builtins::ramp(slope, t0, time)
         }),
     }
 }
 
-/// STEP and RAMP: two operands in their cheapest forms, and the slot vector for TIME and DT.
+/// STEP and RAMP: `f(a, b, TIME, DT)` with the operands in their cheapest forms.
 fn time_function(
     tree: &Tree,
     a: Arg,
     b: Arg,
-    f: impl Fn(f64, f64, &[f64]) -> f64 + 'static,
+    f: impl Fn(f64, f64, f64, f64) -> f64 + 'static,
 ) -> Closure {
     struct Timed<F>(F);
-    impl<F: Fn(f64, f64, &[f64]) -> f64 + 'static> Pair for Timed<F> {
+    impl<F: Fn(f64, f64, f64, f64) -> f64 + 'static> Pair for Timed<F> {
         fn apply<A: Fetch, B: Fetch>(self, a: A, b: B) -> Closure {
             let f = self.0;
-            Box::new(move |v| f(a.get(v), b.get(v), v))
+            let reach = a.reach().join(b.reach()).join(clock());
+            Box::new(move |v| {
+                let v = reach.check(v);
+                // SAFETY: `v` was checked against the reach of `a`, `b`, TIME and DT.
+                unsafe {
+                    let (time, dt) = (v.load(TIME_SLOT as usize), v.load(DT_SLOT as usize));
+                    f(a.get(v), b.get(v), time, dt)
+                }
+            })
         }
     }
     with_pair(tree, a, b, Timed(f))
@@ -509,7 +548,12 @@ fn time_function(
 /// How an operand is fetched: a load, a product of two loads (the ubiquitous `coefficient *
 /// variable`, fused so it costs no call), or a call.
 trait Fetch: 'static {
-    fn get(&self, v: &[f64]) -> f64;
+    /// The slots it loads.
+    fn reach(&self) -> Reach;
+
+    /// # Safety
+    /// `v` was checked against a reach covering `self.reach()`.
+    unsafe fn get(&self, v: Checked) -> f64;
 }
 
 struct Load(usize);
@@ -517,38 +561,60 @@ struct Product(usize, usize);
 struct AbsLoad(usize);
 struct SignLoad(usize);
 
+// SAFETY (all four): each loads only the slots its `reach` names.
 impl Fetch for Load {
+    fn reach(&self) -> Reach {
+        Reach::of([self.0])
+    }
+
     #[inline(always)]
-    fn get(&self, v: &[f64]) -> f64 {
-        v[self.0]
+    unsafe fn get(&self, v: Checked) -> f64 {
+        unsafe { v.load(self.0) }
     }
 }
 
 impl Fetch for Product {
+    fn reach(&self) -> Reach {
+        Reach::of([self.0, self.1])
+    }
+
     #[inline(always)]
-    fn get(&self, v: &[f64]) -> f64 {
-        v[self.0] * v[self.1]
+    unsafe fn get(&self, v: Checked) -> f64 {
+        unsafe { v.load(self.0) * v.load(self.1) }
     }
 }
 
 impl Fetch for AbsLoad {
+    fn reach(&self) -> Reach {
+        Reach::of([self.0])
+    }
+
     #[inline(always)]
-    fn get(&self, v: &[f64]) -> f64 {
-        v[self.0].abs()
+    unsafe fn get(&self, v: Checked) -> f64 {
+        unsafe { v.load(self.0).abs() }
     }
 }
 
 impl Fetch for SignLoad {
+    fn reach(&self) -> Reach {
+        Reach::of([self.0])
+    }
+
     #[inline(always)]
-    fn get(&self, v: &[f64]) -> f64 {
-        builtins::sign(v[self.0])
+    unsafe fn get(&self, v: Checked) -> f64 {
+        builtins::sign(unsafe { v.load(self.0) })
     }
 }
 
+/// A call checks its own loads.
 impl Fetch for Closure {
+    fn reach(&self) -> Reach {
+        Reach::default()
+    }
+
     #[inline(always)]
-    fn get(&self, v: &[f64]) -> f64 {
-        self(v)
+    unsafe fn get(&self, v: Checked) -> f64 {
+        self(v.all())
     }
 }
 
@@ -592,8 +658,11 @@ fn if_closure(tree: &Tree, cond: Arg, a: Code, b: Code) -> Closure {
     impl<T: Fn(f64, f64) -> bool + 'static> Pair for Test<T> {
         fn apply<X: Fetch, Y: Fetch>(self, x: X, y: Y) -> Closure {
             let Test { test, a, b } = self;
+            let reach = x.reach().join(y.reach());
             Box::new(move |v| {
-                if test(x.get(v), y.get(v)) {
+                let checked = reach.check(v);
+                // SAFETY: `checked` was checked against the reach of `x` and `y`.
+                if test(unsafe { x.get(checked) }, unsafe { y.get(checked) }) {
                     a.eval(v)
                 } else {
                     b.eval(v)
@@ -629,7 +698,12 @@ fn unary(tree: &Tree, a: Arg, op: impl Fn(f64) -> f64 + 'static) -> Closure {
     impl<F: Fn(f64) -> f64 + 'static> Operand<Closure> for Unary<F> {
         fn apply<A: Fetch>(self, a: A) -> Closure {
             let op = self.0;
-            Box::new(move |v| op(a.get(v)))
+            let reach = a.reach();
+            Box::new(move |v| {
+                let v = reach.check(v);
+                // SAFETY: `v` was checked against the reach of `a`.
+                op(unsafe { a.get(v) })
+            })
         }
     }
     with_operand(tree, a, Unary(op))
@@ -641,7 +715,12 @@ fn binary(tree: &Tree, a: Arg, b: Arg, op: impl Fn(f64, f64) -> f64 + 'static) -
     impl<F: Fn(f64, f64) -> f64 + 'static> Pair for Apply<F> {
         fn apply<A: Fetch, B: Fetch>(self, a: A, b: B) -> Closure {
             let op = self.0;
-            Box::new(move |v| op(a.get(v), b.get(v)))
+            let reach = a.reach().join(b.reach());
+            Box::new(move |v| {
+                let v = reach.check(v);
+                // SAFETY: `v` was checked against the reach of `a` and `b`.
+                unsafe { op(a.get(v), b.get(v)) }
+            })
         }
     }
     with_pair(tree, a, b, Apply(op))

@@ -3,6 +3,7 @@
 
 pub mod compile;
 pub mod lower;
+pub mod slots;
 
 pub use lower::{Lowered, lower};
 

@@ -1,6 +1,8 @@
 //! The explicit integration methods, Euler, Heun (RK2) and classic RK4, over the level slots.
 
 use super::run::{Ops, Phase, Quantity, RunError, Simulation, all_finite};
+use crate::eval::Lowered;
+use crate::eval::slots::Reach;
 use crate::model::Method;
 
 /// Scratch vectors for the stages, allocated once per run.
@@ -109,13 +111,16 @@ impl Simulation<'_> {
     fn euler_in_place(&mut self, levels: std::ops::Range<usize>, n: u64) -> Result<(), RunError> {
         self.evaluations += 1;
         let dt = self.grid.dt;
-        let mut finite = true;
-        for (level, (rate, _)) in levels.clone().zip(&self.program.rates) {
-            let next = self.values[level] + dt * rate.eval(&self.values);
-            finite &= next.is_finite();
-            self.values[level] = next;
+        match &self.program.slot_rates {
+            Some(rates) => rates.euler(&mut self.values, dt),
+            None => {
+                for (level, (rate, _)) in levels.clone().zip(&self.program.rates) {
+                    let rate = rate.eval(&self.values);
+                    self.values[level] += dt * rate;
+                }
+            }
         }
-        if finite {
+        if all_finite(&self.values[levels.clone()]) {
             return Ok(());
         }
         // The rates read no level, so evaluating them again gives the same values: the
@@ -138,5 +143,36 @@ impl Simulation<'_> {
             }
         }
         Ok(())
+    }
+}
+
+/// The rates of a model whose every rate is a single slot, as (level, rate) slot pairs: Euler
+/// then costs two loads, a multiply-add and a store per level.
+pub(super) struct SlotRates {
+    pairs: Vec<(usize, usize)>,
+    reach: Reach,
+}
+
+impl SlotRates {
+    pub(super) fn new(lowered: &Lowered) -> Option<SlotRates> {
+        let first = lowered.layout.first_level;
+        let pairs: Vec<(usize, usize)> = (lowered.rates.iter().enumerate())
+            .map(|(i, &(rate, _))| Some((first + i, rate.as_slot()? as usize)))
+            .collect::<Option<_>>()?;
+        let reach = Reach::of(pairs.iter().flat_map(|&(level, rate)| [level, rate]));
+        Some(SlotRates { pairs, reach })
+    }
+
+    /// `level += dt * rate` for each pair in order (in place: the caller knows that no rate is
+    /// a level).
+    pub(super) fn euler(&self, values: &mut [f64], dt: f64) {
+        let mut values = self.reach.check_mut(values);
+        for &(level, rate) in &self.pairs {
+            // SAFETY: both slots are below `self.reach`, which `values` was checked against.
+            unsafe {
+                let next = values.load(level) + dt * values.load(rate);
+                values.store(level, next);
+            }
+        }
     }
 }

@@ -2,12 +2,13 @@
 
 use super::adaptive::Control;
 use super::hidden::Memory;
-use super::integrate::Stages;
+use super::integrate::{SlotRates, Stages};
 use super::settings::{RunSettings, TimeGrid};
 use crate::eval::compile::{
     Closure, Code, CompiledCommit, CompiledKind, CompiledOp, Scratch, Tree, compile,
     compile_commit, compile_equation, compile_op,
 };
+use crate::eval::slots::Reach;
 use crate::eval::{Lowered, Op, OpKind, Slot, TIME_SLOT};
 use crate::model::{Method, VarId};
 use crate::output::Sink;
@@ -104,6 +105,8 @@ pub(super) struct Program {
     /// Whether every rate reads only slots that are not levels, so that Euler can update the
     /// levels in place.
     pub(super) rates_read_no_level: bool,
+    /// The rates when each is one slot (flows written `dt*AUX`).
+    pub(super) slot_rates: Option<SlotRates>,
     /// The slots of the levels and auxiliaries, which ops must leave finite.
     checked: std::ops::Range<usize>,
     /// The slot vector before the run: the lowered slots, then the scratch slots of sums.
@@ -140,6 +143,7 @@ impl Program {
                 .rates
                 .iter()
                 .any(|&(rate, _)| lowered.reads_any(rate, &levels)),
+            slot_rates: SlotRates::new(lowered),
             checked: lowered.layout.first_level..lowered.layout.len - lowered.hidden_count,
             initial: [&lowered.initial[..], scratch.values()].concat(),
         }
@@ -156,8 +160,29 @@ pub(super) struct Block {
 enum Segment {
     /// Once-per-step states: `ops[range]`.
     Hidden(std::ops::Range<usize>),
-    /// Auxiliaries: target slot and equation.
-    Evals(Vec<(usize, Closure)>),
+    Evals(Evals),
+}
+
+/// Auxiliaries: target slot and equation, in order.
+struct Evals {
+    equations: Vec<(usize, Closure)>,
+    targets: Reach,
+}
+
+impl Evals {
+    fn new(equations: Vec<(usize, Closure)>) -> Evals {
+        let targets = Reach::of(equations.iter().map(|&(target, _)| target));
+        Evals { equations, targets }
+    }
+
+    fn run(&self, values: &mut [f64]) {
+        let mut values = self.targets.check_mut(values);
+        for (target, equation) in &self.equations {
+            let value = equation(values.all());
+            // SAFETY: every target is below `self.targets`, which `values` was checked against.
+            unsafe { values.store(*target, value) }
+        }
+    }
 }
 
 impl Block {
@@ -171,13 +196,13 @@ impl Block {
                 segments.push(Segment::Hidden(range));
                 continue;
             }
-            let mut evals = Vec::new();
+            let mut equations = Vec::new();
             for op in run {
                 if let OpKind::Eval(a) = op.kind {
-                    compile_equation(tree, a, op.target as usize, scratch, &mut evals);
+                    compile_equation(tree, a, op.target as usize, scratch, &mut equations);
                 }
             }
-            segments.push(Segment::Evals(evals));
+            segments.push(Segment::Evals(Evals::new(equations)));
         }
         Block {
             ops: ops.iter().map(|op| compile_op(tree, op)).collect(),
@@ -354,11 +379,7 @@ impl<'p> Simulation<'p> {
         };
         for segment in &block.segments {
             match segment {
-                Segment::Evals(evals) => {
-                    for (target, equation) in evals {
-                        self.values[*target] = equation(&self.values);
-                    }
-                }
+                Segment::Evals(evals) => evals.run(&mut self.values),
                 Segment::Hidden(_) if matches!(phase, Phase::Frozen) => {}
                 // A hidden state is checked where it is used: it may sit in an IF branch
                 // that is not taken (IF(X > 0, DERIVN(LN(X), 1), 0)).
@@ -396,7 +417,40 @@ impl<'p> Simulation<'p> {
     }
 }
 
-/// Whether no value is NaN or infinite; branch-free so that it vectorises.
+/// Whether no value is NaN or infinite. `x * 0` is ±0 for every finite `x` and NaN for the
+/// rest, so the sum of them is 0 exactly when all are finite; four sums keep the additions
+/// independent, and the loop vectorises into two instructions per pair of values (a third
+/// of what testing each value's exponent took).
 pub(super) fn all_finite(values: &[f64]) -> bool {
-    values.iter().fold(true, |ok, x| ok & x.is_finite())
+    let mut sums = [0.0; 4];
+    let quads = values.chunks_exact(4);
+    for (sum, x) in sums.iter_mut().zip(quads.remainder()) {
+        *sum += x * 0.0;
+    }
+    for quad in quads {
+        for (sum, x) in sums.iter_mut().zip(quad) {
+            *sum += x * 0.0;
+        }
+    }
+    sums.iter().sum::<f64>() == 0.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::all_finite;
+
+    #[test]
+    fn all_finite_finds_any_non_finite_value_at_any_place() {
+        for len in 0..10 {
+            let finite: Vec<f64> = (0..len).map(|i| [0.0, -0.0, 1e308, -5e-324][i % 4]).collect();
+            assert!(all_finite(&finite));
+            for bad in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN] {
+                for at in 0..len {
+                    let mut values = finite.clone();
+                    values[at] = bad;
+                    assert!(!all_finite(&values), "{bad} at {at} of {len}");
+                }
+            }
+        }
+    }
 }

@@ -1,0 +1,121 @@
+//! Slot loads and stores with the bounds checked once per call rather than at every access.
+//!
+//! The step loop is a few thousand loads a step, and a bounds check is a compare and a branch
+//! each: on the paper's model they were an eighth of the instructions (docs/performance.md).
+//! A `Reach` is one past the highest slot a piece of code touches; checking the slot vector
+//! against it once makes every access below it safe, which is what the unsafe blocks here and
+//! at their callers rely on. This module is the only place that skips a check.
+
+/// One past the highest slot some code reads or writes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Reach(usize);
+
+impl Reach {
+    /// The reach of code that touches `slots`.
+    pub fn of(slots: impl IntoIterator<Item = usize>) -> Reach {
+        Reach(slots.into_iter().map(|s| s + 1).max().unwrap_or(0))
+    }
+
+    pub fn join(self, other: Reach) -> Reach {
+        Reach(self.0.max(other.0))
+    }
+
+    /// `values`, checked to hold every slot below the reach.
+    #[inline(always)]
+    pub fn check(self, values: &[f64]) -> Checked<'_> {
+        if values.len() < self.0 {
+            too_short(self.0, values.len());
+        }
+        Checked(values)
+    }
+
+    /// As `check`, for code that also writes slots.
+    #[inline(always)]
+    pub fn check_mut(self, values: &mut [f64]) -> CheckedMut<'_> {
+        if values.len() < self.0 {
+            too_short(self.0, values.len());
+        }
+        CheckedMut(values)
+    }
+}
+
+/// Only a program run on a slot vector of another program gets here.
+#[cold]
+#[inline(never)]
+fn too_short(reach: usize, len: usize) -> ! {
+    panic!(
+        "slot vector of {len} slots for code that reaches slot {}",
+        reach - 1
+    )
+}
+
+/// A slot vector checked against a reach.
+#[derive(Clone, Copy)]
+pub struct Checked<'a>(&'a [f64]);
+
+impl<'a> Checked<'a> {
+    /// The value of `slot`.
+    ///
+    /// # Safety
+    /// `slot` is below the reach this vector was checked against.
+    #[inline(always)]
+    pub unsafe fn load(self, slot: usize) -> f64 {
+        debug_assert!(slot < self.0.len());
+        // SAFETY: the caller's slot is below the reach, which `Reach::check` compared with
+        // the length.
+        unsafe { *self.0.get_unchecked(slot) }
+    }
+
+    /// The whole vector, for code that checks its own accesses.
+    pub fn all(self) -> &'a [f64] {
+        self.0
+    }
+}
+
+/// A mutable slot vector checked against a reach.
+pub struct CheckedMut<'a>(&'a mut [f64]);
+
+impl CheckedMut<'_> {
+    /// # Safety
+    /// `slot` is below the reach this vector was checked against.
+    #[inline(always)]
+    pub unsafe fn load(&self, slot: usize) -> f64 {
+        debug_assert!(slot < self.0.len());
+        // SAFETY: as for `Checked::load`.
+        unsafe { *self.0.get_unchecked(slot) }
+    }
+
+    /// # Safety
+    /// `slot` is below the reach this vector was checked against.
+    #[inline(always)]
+    pub unsafe fn store(&mut self, slot: usize, value: f64) {
+        debug_assert!(slot < self.0.len());
+        // SAFETY: as for `Checked::load`.
+        unsafe { *self.0.get_unchecked_mut(slot) = value }
+    }
+
+    /// The whole vector, for code that checks its own accesses.
+    pub fn all(&self) -> &[f64] {
+        self.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Reach;
+
+    #[test]
+    fn reach_is_one_past_the_highest_slot() {
+        assert_eq!(Reach::of([3, 7, 2]), Reach::of([6]).join(Reach::of([7])));
+        assert_eq!(Reach::of([]), Reach::default());
+        let values = [1.0, 2.0, 3.0];
+        // SAFETY: slot 2 is below the reach of [2].
+        assert_eq!(unsafe { Reach::of([2]).check(&values).load(2) }, 3.0);
+    }
+
+    #[test]
+    #[should_panic(expected = "slot vector of 3 slots for code that reaches slot 3")]
+    fn a_short_vector_is_refused_before_any_load() {
+        Reach::of([3]).check(&[0.0; 3]);
+    }
+}
