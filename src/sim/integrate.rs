@@ -23,11 +23,22 @@ impl Stages {
 impl Simulation<'_> {
     /// Advances the levels from step `n` to `n + 1`; the auxiliaries of step `n` are current.
     pub(super) fn advance(&mut self, n: u64) -> Result<(), RunError> {
-        let dt = self.grid.dt;
         let levels = self.program.first_level..self.program.first_level + self.program.level_count;
         if self.method == Method::Euler && self.program.rates_read_no_level {
             return self.euler_in_place(levels, n);
         }
+        self.advance_by_method(levels, n)
+    }
+
+    /// `advance` for every method but in-place Euler; kept apart so that the Euler step does
+    /// not pay for the frame of the others (measured 20 instructions a step).
+    #[inline(never)]
+    fn advance_by_method(
+        &mut self,
+        levels: std::ops::Range<usize>,
+        n: u64,
+    ) -> Result<(), RunError> {
+        let dt = self.grid.dt;
         self.rates(0)?;
         match self.method {
             Method::Euler => {
@@ -111,16 +122,17 @@ impl Simulation<'_> {
     fn euler_in_place(&mut self, levels: std::ops::Range<usize>, n: u64) -> Result<(), RunError> {
         self.evaluations += 1;
         let dt = self.grid.dt;
-        match &self.program.slot_rates {
+        let finite = match &self.program.slot_rates {
             Some(rates) => rates.euler(&mut self.values, dt),
             None => {
                 for (level, (rate, _)) in levels.clone().zip(&self.program.rates) {
                     let rate = rate.eval(&self.values);
                     self.values[level] += dt * rate;
                 }
+                all_finite(&self.values[levels.clone()])
             }
-        }
-        if all_finite(&self.values[levels.clone()]) {
+        };
+        if finite {
             return Ok(());
         }
         // The rates read no level, so evaluating them again gives the same values: the
@@ -164,15 +176,18 @@ impl SlotRates {
     }
 
     /// `level += dt * rate` for each pair in order (in place: the caller knows that no rate is
-    /// a level).
-    pub(super) fn euler(&self, values: &mut [f64], dt: f64) {
+    /// a level); whether every new level is finite (as in `all_finite`, summed on the way).
+    pub(super) fn euler(&self, values: &mut [f64], dt: f64) -> bool {
         let mut values = self.reach.check_mut(values);
+        let mut check = 0.0;
         for &(level, rate) in &self.pairs {
             // SAFETY: both slots are below `self.reach`, which `values` was checked against.
             unsafe {
                 let next = values.load(level) + dt * values.load(rate);
                 values.store(level, next);
+                check += next * 0.0;
             }
         }
+        check == 0.0
     }
 }

@@ -442,7 +442,9 @@ mod tests {
     #[test]
     fn all_finite_finds_any_non_finite_value_at_any_place() {
         for len in 0..10 {
-            let finite: Vec<f64> = (0..len).map(|i| [0.0, -0.0, 1e308, -5e-324][i % 4]).collect();
+            let finite: Vec<f64> = (0..len)
+                .map(|i| [0.0, -0.0, 1e308, -5e-324][i % 4])
+                .collect();
             assert!(all_finite(&finite));
             for bad in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN] {
                 for at in 0..len {
