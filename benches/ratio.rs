@@ -5,6 +5,7 @@
 #[path = "reference/ship.rs"]
 mod ship;
 
+use ship::Coding;
 use std::io::Write;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -17,9 +18,14 @@ const MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/models/ship_autopilot.
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    if args.get(1).map(String::as_str) == Some("--reference") {
+    let coding = match args.get(1).map(String::as_str) {
+        Some("--reference") => Some(Coding::Fastest),
+        Some("--reference-as-written") => Some(Coding::AsWritten),
+        _ => None,
+    };
+    if let Some(coding) = coding {
         let stop: f64 = args[2].parse().expect("stop time");
-        return reference(stop);
+        return reference(coding, stop);
     }
     let repeats: usize = std::env::var("STOCKFLOW_BENCH_REPEATS")
         .ok()
@@ -33,20 +39,28 @@ fn main() {
 }
 
 /// The hand-written model as a program: CSV with the same columns and number format.
-fn reference(stop: f64) {
+fn reference(coding: Coding, stop: f64) {
     let stdout = std::io::stdout().lock();
     let mut out = csv::Writer::from_writer(std::io::BufWriter::with_capacity(1 << 16, stdout));
     let mut header = vec!["time"];
     header.extend(ship::COLUMNS);
     out.write_record(&header).unwrap();
     let mut buffer = ryu::Buffer::new();
-    ship::simulate(DT, stop, STRIDE, |t, values| {
+    let mut write = |t: f64, values: &[f64; 30]| {
         out.write_field(buffer.format(t)).unwrap();
         for v in values {
             out.write_field(buffer.format(*v)).unwrap();
         }
         out.write_record(None::<&[u8]>).unwrap();
-    });
+    };
+    // A constant coding at each call, so that each loop is compiled for its own.
+    let run = match coding {
+        Coding::Fastest => ship::simulate(Coding::Fastest, DT, stop, STRIDE, &mut write),
+        Coding::AsWritten => ship::simulate(Coding::AsWritten, DT, stop, STRIDE, &mut write),
+    };
+    if let Err(ship::NotFinite { column, time }) = run {
+        panic!("{column} is not finite at TIME = {time}");
+    }
     out.flush().unwrap();
 }
 
@@ -112,9 +126,13 @@ fn stockflow(stop: f64, method: &str) -> Command {
     c
 }
 
-fn handwritten(stop: f64) -> Command {
+fn handwritten(coding: Coding, stop: f64) -> Command {
+    let flag = match coding {
+        Coding::Fastest => "--reference",
+        Coding::AsWritten => "--reference-as-written",
+    };
     let mut c = Command::new(std::env::current_exe().unwrap());
-    c.args(["--reference", &stop.to_string()]);
+    c.args([flag, &stop.to_string()]);
     c
 }
 
@@ -132,12 +150,14 @@ fn speed(repeats: usize) {
     );
     println!("| program | wall s | ns/step | ratio to hand-written |");
     println!("| --- | ---: | ---: | ---: |");
-    let reference = best_of(repeats, || handwritten(STOP));
+    let reference = best_of(repeats, || handwritten(Coding::Fastest, STOP));
+    let as_written = best_of(repeats, || handwritten(Coding::AsWritten, STOP));
     let euler = best_of(repeats, || stockflow(STOP, "euler"));
     let rk4 = best_of(repeats, || stockflow(STOP, "rk4"));
     let base = reference.wall.as_secs_f64();
     for (name, m) in [
         ("hand-written Rust (Euler)", &reference),
+        ("hand-written, as written and checked", &as_written),
         ("stockflow euler", &euler),
         ("stockflow rk4", &rk4),
     ] {
@@ -149,10 +169,16 @@ fn speed(repeats: usize) {
         );
     }
     println!(
+        "\nstockflow euler / hand-written as written and checked (every term evaluated as the \
+         listing writes it, every value checked as stockflow does): {:.2}",
+        euler.wall.as_secs_f64() / as_written.wall.as_secs_f64()
+    );
+    println!(
         "\nRK4 / Euler per step: {:.2}",
         rk4.wall.as_secs_f64() / euler.wall.as_secs_f64()
     );
-    let worst = agreement(&reference.stdout, &euler.stdout);
+    let worst = agreement(&reference.stdout, &euler.stdout)
+        .max(agreement(&as_written.stdout, &euler.stdout));
     println!(
         "Largest difference, stockflow vs hand-written (every saved value): {worst:e} (relative, or absolute below 1e-12)\n"
     );
@@ -189,7 +215,7 @@ fn memory() {
     for stop in [20.0, 2000.0] {
         // Output goes to /dev/null: the harness holds nothing that a child could inherit.
         let ours = measure(&mut stockflow(stop, "euler"), false).peak_rss_kib;
-        let theirs = measure(&mut handwritten(stop), false).peak_rss_kib;
+        let theirs = measure(&mut handwritten(Coding::Fastest, stop), false).peak_rss_kib;
         println!("| {} | {ours} | {theirs} |", (stop / DT) as u64);
     }
     println!();

@@ -71,9 +71,35 @@ fn saturate(x: f64, limit: f64) -> f64 {
     if x.abs() >= limit { limit * sign(x) } else { x }
 }
 
+/// How closely the hand-written program follows what stockflow must do.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub enum Coding {
+    /// As a programmer would write it for speed: the wave's sine only once it is switched on,
+    /// no checks.
+    Fastest,
+    /// With stockflow's semantics spelled out: every term evaluated as the listing writes it
+    /// (`.05*SIN(...)*IF(TIME>=80,1,0)`) and the run stopped at the first value that is not
+    /// finite.
+    AsWritten,
+}
+
+/// A value that was not finite: its column and time.
+#[derive(Debug, PartialEq)]
+pub struct NotFinite {
+    pub column: &'static str,
+    pub time: f64,
+}
+
 /// Runs 0..stop with Euler steps of `dt`, calling `row` every `stride` steps with the time
 /// and the 30 columns.
-pub fn simulate(dt: f64, stop: f64, stride: u64, mut row: impl FnMut(f64, &[f64; 30])) {
+#[inline(always)] // so that `coding`, a constant at each call, specialises the loop
+pub fn simulate(
+    coding: Coding,
+    dt: f64,
+    stop: f64,
+    stride: u64,
+    mut row: impl FnMut(f64, &[f64; 30]),
+) -> Result<(), NotFinite> {
     let steps = (stop / dt).round() as u64;
     // stockflow's documented time grid (docs/simulation.md): n/m when 1/dt is a whole number m.
     let per_unit = (1.0 / dt).round();
@@ -107,10 +133,10 @@ pub fn simulate(dt: f64, stop: f64, stride: u64, mut row: impl FnMut(f64, &[f64;
         };
         // The paper writes 6.28, not 2*pi; the model must keep its numbers.
         #[allow(clippy::approx_constant)]
-        let wave = if t >= 80.0 {
-            0.05 * (6.28 * t / 2.0).sin()
-        } else {
-            0.0
+        let wave = match coding {
+            Coding::Fastest if t >= 80.0 => 0.05 * (6.28 * t / 2.0).sin(),
+            Coding::Fastest => 0.0,
+            Coding::AsWritten => 0.05 * (6.28 * t / 2.0).sin() * if t >= 80.0 { 1.0 } else { 0.0 },
         };
         let m = step(0.1, 10.0, t) - step(0.2, 20.0, t)
             + step(0.1, 25.0, t)
@@ -131,42 +157,52 @@ pub fn simulate(dt: f64, stop: f64, stride: u64, mut row: impl FnMut(f64, &[f64;
         let dte11dt = K26 * K27 * u13;
         let du31dt = K32 * u30;
         let du33dt = (1.0 / T33) * (K33 * derivative - u33);
+        // Built only where needed, so that the fastest coding computes the output-only
+        // columns at saved rows alone.
+        let values = || {
+            [
+                alfa11,
+                beta,
+                omega,
+                psi,
+                te11,
+                u31,
+                u33,
+                dalfa11dt,
+                dbetadt,
+                domegadt,
+                dpsidt,
+                dte11dt,
+                du31dt,
+                du33dt,
+                alfa12,
+                alfa11.abs(),
+                sign(alfa11),
+                f,
+                m,
+                psi10,
+                sign(te11),
+                te12,
+                te11.abs(),
+                u10,
+                u11,
+                u12,
+                u13,
+                u12.abs(),
+                sign(u12),
+                u30,
+            ]
+        };
+        if coding == Coding::AsWritten
+            && let Some(i) = values().iter().position(|v| !v.is_finite())
+        {
+            return Err(NotFinite {
+                column: COLUMNS[i],
+                time: t,
+            });
+        }
         if n % stride == 0 {
-            row(
-                t,
-                &[
-                    alfa11,
-                    beta,
-                    omega,
-                    psi,
-                    te11,
-                    u31,
-                    u33,
-                    dalfa11dt,
-                    dbetadt,
-                    domegadt,
-                    dpsidt,
-                    dte11dt,
-                    du31dt,
-                    du33dt,
-                    alfa12,
-                    alfa11.abs(),
-                    sign(alfa11),
-                    f,
-                    m,
-                    psi10,
-                    sign(te11),
-                    te12,
-                    te11.abs(),
-                    u10,
-                    u11,
-                    u12,
-                    u13,
-                    u12.abs(),
-                    sign(u12),
-                    u30,
-                ],
-            );
+            row(t, &values());
         }
         alfa11 += dt * dalfa11dt;
         beta += dt * dbetadt;
@@ -176,4 +212,5 @@ pub fn simulate(dt: f64, stop: f64, stride: u64, mut row: impl FnMut(f64, &[f64;
         u31 += dt * du31dt;
         u33 += dt * du33dt;
     }
+    Ok(())
 }
