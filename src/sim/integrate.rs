@@ -90,21 +90,48 @@ impl Simulation<'_> {
         self.rates(into)
     }
 
-    /// Levels become the step's start plus `Σ w·k`.
+    /// Levels become the step's start plus `Σ w·k`, the sum taken from -0 in the order of
+    /// `weights`.
     pub(super) fn combine(&mut self, weights: &[(usize, f64)], levels: std::ops::Range<usize>) {
-        for (i, slot) in levels.enumerate() {
-            let delta: f64 = weights.iter().map(|&(k, w)| w * self.stages.k[k][i]).sum();
-            self.values[slot] = self.stages.start[i] + delta;
+        let levels = &mut self.values[levels];
+        let n = levels.len();
+        let start = &self.stages.start[..n];
+        if let &[(k, w)] = weights {
+            // A stage of an explicit method: -0 + w·k is w·k exactly.
+            for ((x, start), k) in levels.iter_mut().zip(start).zip(&self.stages.k[k]) {
+                *x = start + w * k;
+            }
+            return;
+        }
+        // Each k cut to the levels' length, so that the loop below needs no bounds checks.
+        let mut terms: [(&[f64], f64); 7] = [(&[], 0.0); 7];
+        debug_assert!(weights.len() <= terms.len());
+        for (term, &(k, w)) in terms.iter_mut().zip(weights) {
+            *term = (&self.stages.k[k][..n], w);
+        }
+        let terms = &terms[..weights.len()];
+        for (i, (x, start)) in levels.iter_mut().zip(start).enumerate() {
+            let mut delta = -0.0;
+            for &(k, w) in terms {
+                delta += w * k[i];
+            }
+            *x = start + delta;
         }
     }
 
     pub(super) fn rates(&mut self, into: usize) -> Result<(), RunError> {
         self.evaluations += 1;
         let k = &mut self.stages.k[into];
-        for (rate, (code, _)) in k.iter_mut().zip(&self.program.rates) {
-            *rate = code.eval(&self.values);
-        }
-        if all_finite(k) {
+        let finite = match &self.program.slot_rates {
+            Some(rates) => rates.gather(&self.values, k),
+            None => {
+                for (rate, (code, _)) in k.iter_mut().zip(&self.program.rates) {
+                    *rate = code.eval(&self.values);
+                }
+                all_finite(k)
+            }
+        };
+        if finite {
             return Ok(());
         }
         match k.iter().position(|r| !r.is_finite()) {
@@ -173,6 +200,18 @@ impl SlotRates {
             .collect::<Option<_>>()?;
         let reach = Reach::of(pairs.iter().flat_map(|&(level, rate)| [level, rate]));
         Some(SlotRates { pairs, reach })
+    }
+
+    /// The rates, in level order, into `out`; whether all are finite (as in `all_finite`).
+    pub(super) fn gather(&self, values: &[f64], out: &mut [f64]) -> bool {
+        let values = self.reach.check(values);
+        let mut check = 0.0;
+        for (out, &(_, rate)) in out.iter_mut().zip(&self.pairs) {
+            // SAFETY: the rate slot is below `self.reach`, which `values` was checked against.
+            *out = unsafe { values.load(rate) };
+            check += *out * 0.0;
+        }
+        check == 0.0
     }
 
     /// `level += dt * rate` for each pair in order (in place: the caller knows that no rate is
