@@ -30,6 +30,34 @@ const MAX_ITERATIONS: usize = 50;
 /// Newton's method no longer improves them: the noise of the differences that compute them.
 const SETTLED: f64 = 1e-8;
 
+/// The buffers of a Jacobian by differences; a run that needs one every step (ROS2) makes
+/// them once, so that its steps allocate nothing.
+pub(super) struct Differences {
+    pub(super) matrix: DMatrix<f64>,
+    x: Vec<f64>,
+    moved: Vec<f64>,
+    ahead: Vec<f64>,
+    behind: Vec<f64>,
+    here: Vec<f64>,
+    /// The slot vector, put back after each evaluation at moved levels.
+    saved: Vec<f64>,
+}
+
+impl Differences {
+    pub(super) fn new(levels: usize, slots: usize) -> Self {
+        let vector = || vec![0.0; levels];
+        Differences {
+            matrix: DMatrix::zeros(levels, levels),
+            x: vector(),
+            moved: vector(),
+            ahead: vector(),
+            behind: vector(),
+            here: vector(),
+            saved: vec![0.0; slots],
+        }
+    }
+}
+
 impl Simulation<'_> {
     /// The levels as they stand, in slot order.
     pub fn levels(&self) -> &[f64] {
@@ -46,53 +74,64 @@ impl Simulation<'_> {
     /// the model); without, it is held at its value for this step (the Jacobian of the map an
     /// integrator step actually evaluates).
     pub fn jacobian(&mut self, continuous: bool) -> Result<DMatrix<f64>, LinearError> {
-        let x: Vec<f64> = self.levels().to_vec();
-        let n = x.len();
-        let mut jacobian = DMatrix::zeros(n, n);
-        let (mut ahead, mut behind) = (vec![0.0; n], vec![0.0; n]);
-        let mut moved = x.clone();
-        let mut here: Option<Vec<f64>> = None;
-        for j in 0..n {
+        let mut differences = Differences::new(self.program.level_count, self.values.len());
+        self.differentiate(continuous, &mut differences)?;
+        Ok(differences.matrix)
+    }
+
+    /// `jacobian` into `d.matrix`, allocating nothing.
+    pub(super) fn differentiate(
+        &mut self,
+        continuous: bool,
+        d: &mut Differences,
+    ) -> Result<(), LinearError> {
+        let Differences {
+            matrix,
+            x,
+            moved,
+            ahead,
+            behind,
+            here,
+            saved,
+        } = d;
+        x.copy_from_slice(self.levels());
+        moved.copy_from_slice(x);
+        let mut here_known = false;
+        for j in 0..x.len() {
             let h = DIFFERENCE_STEP * x[j].abs().max(1.0);
             moved[j] = x[j] + h;
-            let forward = self.rates_for(&moved, &mut ahead, continuous);
+            let forward = self.rates_for(moved, ahead, continuous, saved);
             moved[j] = x[j] - h;
-            let backward = self.rates_for(&moved, &mut behind, continuous);
+            let backward = self.rates_for(moved, behind, continuous, saved);
             moved[j] = x[j];
             // Central differences; at the edge of the model's domain (SQRT(X) at X = 0) the
-            // side that stays inside it.
+            // side that stays inside it, against the rates at `x` itself (computed once).
+            let mut rates_here = |this: &mut Self| -> Result<(), LinearError> {
+                if !here_known {
+                    this.rates_for(x, here, continuous, saved)?;
+                    here_known = true;
+                }
+                Ok(())
+            };
             let width = match (forward, backward) {
                 (Ok(()), Ok(())) => (x[j] + h) - (x[j] - h),
                 (Ok(()), Err(_)) => {
-                    behind.copy_from_slice(self.rates_here(&x, &mut here, continuous)?);
+                    rates_here(self)?;
+                    behind.copy_from_slice(here);
                     (x[j] + h) - x[j]
                 }
                 (Err(_), Ok(())) => {
-                    ahead.copy_from_slice(self.rates_here(&x, &mut here, continuous)?);
+                    rates_here(self)?;
+                    ahead.copy_from_slice(here);
                     x[j] - (x[j] - h)
                 }
                 (Err(e), Err(_)) => return Err(e),
             };
-            for i in 0..n {
-                jacobian[(i, j)] = (ahead[i] - behind[i]) / width;
+            for (i, (a, b)) in ahead.iter().zip(behind.iter()).enumerate() {
+                matrix[(i, j)] = (a - b) / width;
             }
         }
-        Ok(jacobian)
-    }
-
-    /// The rates at `x` itself, computed once.
-    fn rates_here<'a>(
-        &mut self,
-        x: &[f64],
-        here: &'a mut Option<Vec<f64>>,
-        continuous: bool,
-    ) -> Result<&'a [f64], LinearError> {
-        if here.is_none() {
-            let mut rates = vec![0.0; x.len()];
-            self.rates_for(x, &mut rates, continuous)?;
-            *here = Some(rates);
-        }
-        Ok(here.as_deref().expect("just filled"))
+        Ok(())
     }
 
     fn rates_for(
@@ -100,14 +139,15 @@ impl Simulation<'_> {
         x: &[f64],
         out: &mut [f64],
         continuous: bool,
+        saved: &mut [f64],
     ) -> Result<(), LinearError> {
         if continuous {
             return self.rates_at(x, out);
         }
-        let saved = self.values.clone();
+        saved.copy_from_slice(&self.values);
         let time = self.values[TIME_SLOT as usize];
         let result = self.frozen_rates(x, time, &[], &[], out);
-        self.values = saved;
+        self.values.copy_from_slice(saved);
         result
     }
 

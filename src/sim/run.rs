@@ -2,6 +2,7 @@
 
 use super::adaptive::Control;
 use super::hidden::Memory;
+use super::implicit::Workspace;
 use super::integrate::{SlotRates, Stages};
 use super::settings::{RunSettings, TimeGrid};
 use crate::eval::compile::{
@@ -222,6 +223,8 @@ pub struct Simulation<'p> {
     /// Rate evaluations so far (every stage and Jacobian column), for `--stats`.
     pub(super) evaluations: u64,
     pub(super) stages: Stages,
+    /// ROS2's matrices, made only for a ROS2 run.
+    pub(super) implicit: Option<Workspace>,
     /// The adaptive method's tolerances, step and counts.
     pub(super) control: Control,
     outputs: Vec<Slot>,
@@ -240,6 +243,7 @@ impl<'p> Simulation<'p> {
         let grid = settings.grid().map_err(|e| e.message)?;
         let levels = lowered.layout.level_count;
         let program = Program::new(lowered);
+        let slots = program.initial.len();
         Ok(Simulation {
             lowered,
             values: program.initial.clone(),
@@ -251,6 +255,7 @@ impl<'p> Simulation<'p> {
             evaluations: 0,
             control: Control::new(settings, grid.dt),
             stages: Stages::new(levels),
+            implicit: (settings.method == Method::Ros2).then(|| Workspace::new(levels, slots)),
             row: vec![0.0; outputs.len()],
             outputs,
             columns,
