@@ -86,10 +86,19 @@ pub fn modes(jacobian: &DMatrix<f64>) -> Result<Vec<Mode>, LinearError> {
 
 /// The eigenvalues, fastest first, each conjugate pair with the positive imaginary part first.
 ///
-/// nalgebra's own `complex_eigenvalues` iterates until the QR algorithm converges, which on a
-/// Jacobian with NaN or infinite entries is never: those are refused, and the iterations are
-/// bounded (the Francis steps take a few per eigenvalue).
+/// As LAPACK's `dgeev` does, the QR iterations run on the matrix balanced and brought to unit
+/// scale by powers of two (`balanced`), a similarity that is exact in floating point. nalgebra's
+/// own `complex_eigenvalues` iterates until the QR algorithm converges, which on a Jacobian
+/// with NaN or infinite entries is never: those are refused, and the iterations are bounded
+/// (the Francis steps take a few per eigenvalue).
 fn eigenvalues(jacobian: &DMatrix<f64>) -> Result<Vec<Complex<f64>>, LinearError> {
+    eigenvalues_within(jacobian, 1000 + 100 * jacobian.nrows())
+}
+
+fn eigenvalues_within(
+    jacobian: &DMatrix<f64>,
+    iterations: usize,
+) -> Result<Vec<Complex<f64>>, LinearError> {
     if jacobian.is_empty() {
         return Ok(Vec::new());
     }
@@ -100,15 +109,68 @@ fn eigenvalues(jacobian: &DMatrix<f64>) -> Result<Vec<Complex<f64>>, LinearError
                 .into(),
         ));
     }
-    let iterations = 1000 + 100 * jacobian.nrows();
-    let schur = Schur::try_new(jacobian.clone(), f64::EPSILON, iterations).ok_or_else(|| {
+    let (balanced, scale) = balanced(jacobian.clone());
+    let schur = Schur::try_new(balanced, f64::EPSILON, iterations).ok_or_else(|| {
         LinearError::Unsupported(format!(
             "the eigenvalues of the Jacobian did not converge in {iterations} QR iterations"
         ))
     })?;
-    let mut eigenvalues: Vec<Complex<f64>> = schur.complex_eigenvalues().iter().copied().collect();
+    let mut eigenvalues: Vec<Complex<f64>> = (schur.complex_eigenvalues().iter())
+        .map(|&mu| mu / scale)
+        .collect();
     eigenvalues.sort_by(|a, b| b.norm().total_cmp(&a.norm()).then(b.im.total_cmp(&a.im)));
     Ok(eigenvalues)
+}
+
+/// `a` scaled so that its largest entry lies in [1, 2), and balanced: each row and column
+/// scaled by a power of two until their off-diagonal norms are within a factor of two of each
+/// other (Parlett and Reinsch, 1969; the scaling step of LAPACK's `dgebal`). Both are
+/// similarities by powers of two, exact in floating point, so the eigenvalues are those of
+/// `a` times the returned scale; QR then converges where it stalls on the raw matrix
+/// (tests/analysis/no_convergence.lst) and does not overflow on a Jacobian of scale 1e200.
+fn balanced(mut a: DMatrix<f64>) -> (DMatrix<f64>, f64) {
+    const SWEEPS: usize = 100;
+    // Far inside the exponent range, so that no scaled entry overflows or loses bits.
+    const LIMIT: f64 = 1e30;
+    let largest = a.amax();
+    let scale = if largest > 0.0 {
+        (-largest.log2().floor()).exp2()
+    } else {
+        1.0
+    };
+    a *= scale;
+    let n = a.nrows();
+    for _ in 0..SWEEPS {
+        let mut moved = false;
+        for i in 0..n {
+            let off_diagonal = |x: &DMatrix<f64>, column: bool| -> f64 {
+                (0..n)
+                    .filter(|&j| j != i)
+                    .map(|j| if column { x[(j, i)] } else { x[(i, j)] }.abs())
+                    .sum()
+            };
+            let (column, row) = (off_diagonal(&a, true), off_diagonal(&a, false));
+            if column == 0.0 || row == 0.0 {
+                continue;
+            }
+            let (mut c, mut r, mut f) = (column, row, 1.0);
+            while c < r / 2.0 && f < LIMIT {
+                (c, r, f) = (c * 2.0, r / 2.0, f * 2.0);
+            }
+            while c >= r * 2.0 && f > 1.0 / LIMIT {
+                (c, r, f) = (c / 2.0, r * 2.0, f / 2.0);
+            }
+            if c + r < 0.95 * (column + row) {
+                moved = true;
+                a.row_mut(i).unscale_mut(f);
+                a.column_mut(i).scale_mut(f);
+            }
+        }
+        if !moved {
+            break;
+        }
+    }
+    (a, scale)
 }
 
 /// The eigenvector of `eigenvalue` by inverse iteration on `A - (λ + ε)I`.
@@ -138,4 +200,50 @@ fn shares(v: &DVector<Complex<f64>>) -> Vec<(usize, f64)> {
         .collect();
     shares.sort_by(|a, b| b.1.total_cmp(&a.1));
     shares
+}
+
+#[cfg(test)]
+mod tests {
+    use super::eigenvalues_within;
+    use nalgebra::Complex;
+    use nalgebra::DMatrix;
+
+    fn eigenvalues(rows: usize, entries: &[f64]) -> Vec<Complex<f64>> {
+        let m = DMatrix::from_row_slice(rows, rows, entries);
+        eigenvalues_within(&m, 1000).expect("converges")
+    }
+
+    #[test]
+    fn eigenvalues_of_huge_and_badly_scaled_matrices() {
+        // Of scale 1e200: the QR iterations would overflow on the raw matrix.
+        let z = eigenvalues(2, &[0.0, 1e200, -1e200, 0.0]);
+        assert_eq!(z.len(), 2);
+        assert!(
+            z.iter()
+                .all(|z| z.re.abs() < 1e186 && (z.im.abs() / 1e200 - 1.0).abs() < 1e-14)
+        );
+        // Trace 3 and determinant 1 whatever the off-diagonal scale: (3 ± √5)/2.
+        let z = eigenvalues(2, &[1.0, 1e12, 1e-12, 2.0]);
+        for (z, expected) in z
+            .iter()
+            .zip([(3.0 + 5f64.sqrt()) / 2.0, (3.0 - 5f64.sqrt()) / 2.0])
+        {
+            assert!(
+                (z.re - expected).abs() < 1e-14 && z.im == 0.0,
+                "{z} vs {expected}"
+            );
+        }
+    }
+
+    #[test]
+    fn iterations_that_run_out_give_a_reason() {
+        let m = DMatrix::from_row_slice(3, 3, &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 10.0]);
+        let Err(e) = eigenvalues_within(&m, 1) else {
+            panic!("one QR iteration is not enough for a full 3×3 matrix");
+        };
+        assert!(
+            format!("{e:?}").contains("did not converge in 1 QR iterations"),
+            "{e:?}"
+        );
+    }
 }

@@ -74,13 +74,17 @@ impl StabilityReport {
     }
 }
 
-fn is_neutral(mode: &Mode) -> bool {
-    mode.eigenvalue.re.abs() <= 1e-9 * mode.eigenvalue.norm().max(1e-300)
+/// Whether a mode neither grows nor decays to the accuracy of the differenced Jacobian: its
+/// real part is within 1e-9 of its own size or of the Jacobian's largest entry (a pure
+/// integrator's eigenvalue 0 comes out of QR as 1e-16 or so).
+fn is_neutral(mode: &Mode, scale: f64) -> bool {
+    mode.eigenvalue.re.abs() <= 1e-9 * mode.eigenvalue.norm().max(scale).max(1e-300)
 }
 
 pub fn stability(linear: &Linearization, method: Method, dt: f64) -> StabilityReport {
+    let scale = linear.jacobian.amax();
     let (neutral, rest): (Vec<&Mode>, Vec<&Mode>) =
-        linear.modes.iter().partition(|m| is_neutral(m));
+        linear.modes.iter().partition(|m| is_neutral(m, scale));
     let growing = rest
         .iter()
         .filter(|m| m.eigenvalue.re > 0.0)
@@ -104,6 +108,18 @@ pub fn stability(linear: &Linearization, method: Method, dt: f64) -> StabilityRe
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn roundoff_zero_is_neutral_but_a_slow_real_growth_is_not() {
+        let mode = |re: f64| Mode {
+            eigenvalue: Complex::new(re, 0.0),
+            shares: Vec::new(),
+        };
+        // A pure integrator's 0 as QR returns it, in a Jacobian whose largest entry is 40.
+        assert!(is_neutral(&mode(1.8e-16), 40.0));
+        // The paper's slow growing oscillation has Re λ = 0.0024 beside entries of 187.
+        assert!(!is_neutral(&mode(0.0024), 187.5));
+    }
 
     #[test]
     fn euler_limit_matches_the_closed_form() {

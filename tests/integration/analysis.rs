@@ -212,17 +212,50 @@ fn eigenvalues_of_a_jacobian_that_is_not_finite_are_refused() {
     assert!(format!("{e:?}").contains("not finite"), "{e:?}");
 }
 
+/// QR stalled on this Jacobian until the matrix was balanced first (as LAPACK does); its
+/// eigenvalues are those of its diagonal blocks.
 #[test]
-fn eigenvalues_that_do_not_converge_stop_with_a_message_instead_of_hanging() {
-    let output = stockflow(&["check", "tests/analysis/no_convergence.lst"]);
+fn eigenvalues_converge_where_qr_stalled_on_the_raw_jacobian() {
+    let output = stockflow(&[
+        "linearize",
+        "tests/analysis/no_convergence.lst",
+        "--format",
+        "json",
+    ]);
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let re: Vec<f64> = stdout
+        .split("{\"re\":")
+        .skip(1)
+        .map(|rest| rest.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    // The block [[0, 1], [a, b]] of the levels L1 and L3 gives (b ± sqrt(b² + 4a)) / 2.
+    let (a, b) = (9.608979271563362, 1.4022448177539233);
+    let root = f64::sqrt(b * b + 4.0 * a);
+    for expected in [(b + root) / 2.0, (b - root) / 2.0, -2.0, -2.0, -2.0, 0.0] {
+        assert!(
+            re.iter().any(|r| (r - expected).abs() <= 1e-9),
+            "{expected} not among {re:?}"
+        );
+    }
+}
+
+#[test]
+fn a_jacobian_that_is_not_finite_skips_the_stability_check_with_the_reason() {
+    let output = stockflow(&["check", "tests/analysis/infinite_jacobian.lst"]);
     let stderr = String::from_utf8_lossy(&output.stderr);
     let stdout = String::from_utf8_lossy(&output.stdout);
     assert!(output.status.success(), "{stderr}");
     assert!(
-        format!("{stdout}{stderr}").contains("stability check skipped"),
+        format!("{stdout}{stderr}")
+            .contains("stability check skipped: the Jacobian has entries that are not finite"),
         "{stdout}{stderr}"
     );
-    let output = stockflow(&["linearize", "tests/analysis/no_convergence.lst"]);
+    let output = stockflow(&["linearize", "tests/analysis/infinite_jacobian.lst"]);
     assert_eq!(output.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&output.stderr).contains("did not converge"));
+    assert!(String::from_utf8_lossy(&output.stderr).contains("not finite"));
 }
