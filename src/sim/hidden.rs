@@ -15,6 +15,9 @@ pub(super) struct Memory<'a> {
 
 impl Memory<'_> {
     /// The value of a hidden state at `phase`; at a step's start it updates its memory.
+    // Inlined into the step program's loop, its one caller: left to LLVM, whether it is
+    // depended on unrelated code and cost 48 instructions a step when it was not.
+    #[inline(always)]
     pub(super) fn value(&mut self, kind: &CompiledKind, phase: Phase, values: &[f64]) -> f64 {
         let (n, starting) = match phase {
             Phase::Init => (0, false),
