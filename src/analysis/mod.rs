@@ -125,21 +125,26 @@ fn eigenvalues_within(
 /// `a` scaled so that its largest entry lies in [1, 2), and balanced: each row and column
 /// scaled by a power of two until their off-diagonal norms are within a factor of two of each
 /// other (Parlett and Reinsch, 1969; the scaling step of LAPACK's `dgebal`). Both are
-/// similarities by powers of two, exact in floating point, so the eigenvalues are those of
-/// `a` times the returned scale; QR then converges where it stalls on the raw matrix
+/// similarities by powers of two, exact in floating point as long as no entry falls below
+/// 2^-1022 (a matrix whose entries span more than 2^600), so the eigenvalues are those of `a`
+/// times the returned scale; QR then converges where it stalls on the raw matrix
 /// (tests/analysis/no_convergence.lst) and does not overflow on a Jacobian of scale 1e200.
 fn balanced(mut a: DMatrix<f64>) -> (DMatrix<f64>, f64) {
     const SWEEPS: usize = 100;
-    // Far inside the exponent range, so that no scaled entry overflows or loses bits.
-    const LIMIT: f64 = 1e30;
+    // Each row and column is scaled by at most 2^±200 in all, far inside the exponent range,
+    // so that no entry of a matrix that spans less than 2^±800 overflows or loses bits.
+    const LIMIT: f64 = 1.606_938_044_258_990_3e60; // 2^200 exactly
     let largest = a.amax();
-    let scale = if largest > 0.0 {
-        (-largest.log2().floor()).exp2()
+    // 2^k with |k| <= 1000 is a normal number (a subnormal largest entry still scales up).
+    let exponent = if largest > 0.0 {
+        (-largest.log2().floor()).clamp(-1000.0, 1000.0) as i32
     } else {
-        1.0
+        0
     };
+    let scale = 2f64.powi(exponent);
     a *= scale;
     let n = a.nrows();
+    let mut factors = vec![1.0; n];
     for _ in 0..SWEEPS {
         let mut moved = false;
         for i in 0..n {
@@ -154,14 +159,15 @@ fn balanced(mut a: DMatrix<f64>) -> (DMatrix<f64>, f64) {
                 continue;
             }
             let (mut c, mut r, mut f) = (column, row, 1.0);
-            while c < r / 2.0 && f < LIMIT {
+            while c < r / 2.0 && factors[i] * f < LIMIT {
                 (c, r, f) = (c * 2.0, r / 2.0, f * 2.0);
             }
-            while c >= r * 2.0 && f > 1.0 / LIMIT {
+            while c >= r * 2.0 && factors[i] * f > 1.0 / LIMIT {
                 (c, r, f) = (c / 2.0, r * 2.0, f / 2.0);
             }
             if c + r < 0.95 * (column + row) {
                 moved = true;
+                factors[i] *= f;
                 a.row_mut(i).unscale_mut(f);
                 a.column_mut(i).scale_mut(f);
             }
@@ -233,6 +239,14 @@ mod tests {
                 "{z} vs {expected}"
             );
         }
+    }
+
+    #[test]
+    fn eigenvalues_of_a_subnormal_jacobian_are_not_lost_to_the_scaling() {
+        let z = eigenvalues(2, &[-1e-310, 1e-311, 1e-311, -2e-310]);
+        let trace: f64 = z.iter().map(|z| z.re).sum();
+        assert!(z.iter().all(|z| z.re < 0.0 && z.im == 0.0), "{z:?}");
+        assert!((trace + 3e-310).abs() < 1e-320, "{z:?}");
     }
 
     #[test]

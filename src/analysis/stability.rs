@@ -35,6 +35,10 @@ fn amplification(method: Method, z: Complex<f64>) -> f64 {
 pub fn largest_stable_dt(method: Method, eigenvalue: Complex<f64>) -> f64 {
     // Every region here lies within |z| < 4: scan there, then bisect the crossing.
     let scale = 1.0 / eigenvalue.norm();
+    if !scale.is_finite() {
+        // A subnormal eigenvalue: its mode limits no step a double can hold.
+        return f64::INFINITY;
+    }
     let unstable = |h: f64| amplification(method, eigenvalue * h) > 1.0;
     let samples = 4000;
     let first = (1..=samples)
@@ -74,17 +78,18 @@ impl StabilityReport {
     }
 }
 
-/// Whether a mode neither grows nor decays to the accuracy of the differenced Jacobian: its
-/// real part is within 1e-9 of its own size or of the Jacobian's largest entry (a pure
-/// integrator's eigenvalue 0 comes out of QR as 1e-16 or so).
-fn is_neutral(mode: &Mode, scale: f64) -> bool {
-    mode.eigenvalue.re.abs() <= 1e-9 * mode.eigenvalue.norm().max(scale).max(1e-300)
+/// Whether a mode neither grows nor decays: its real part is within 1e-9 of its own size (an
+/// undamped oscillation, through the differences' noise). A threshold relative to the whole
+/// spectrum would also swallow slow modes that are real (a growth of 1 beside a mode of
+/// -1e10), so a pure integrator's 0 that QR returns as 1e-16 is shown as the tiny growth it
+/// is, with its e-folding time, rather than hidden.
+fn is_neutral(mode: &Mode) -> bool {
+    mode.eigenvalue.re.abs() <= 1e-9 * mode.eigenvalue.norm().max(1e-300)
 }
 
 pub fn stability(linear: &Linearization, method: Method, dt: f64) -> StabilityReport {
-    let scale = linear.jacobian.amax();
     let (neutral, rest): (Vec<&Mode>, Vec<&Mode>) =
-        linear.modes.iter().partition(|m| is_neutral(m, scale));
+        linear.modes.iter().partition(|m| is_neutral(m));
     let growing = rest
         .iter()
         .filter(|m| m.eigenvalue.re > 0.0)
@@ -95,6 +100,7 @@ pub fn stability(linear: &Linearization, method: Method, dt: f64) -> StabilityRe
         .iter()
         .filter(|m| m.eigenvalue.re < 0.0 && !method.a_stable())
         .map(|m| (largest_stable_dt(method, m.eigenvalue), m.eigenvalue))
+        .filter(|(largest, _)| largest.is_finite())
         .min_by(|a, b| a.0.total_cmp(&b.0));
     StabilityReport {
         method,
@@ -110,15 +116,17 @@ mod tests {
     use super::*;
 
     #[test]
-    fn roundoff_zero_is_neutral_but_a_slow_real_growth_is_not() {
-        let mode = |re: f64| Mode {
-            eigenvalue: Complex::new(re, 0.0),
+    fn only_undamped_oscillations_and_exact_zeros_are_neutral() {
+        let mode = |re: f64, im: f64| Mode {
+            eigenvalue: Complex::new(re, im),
             shares: Vec::new(),
         };
-        // A pure integrator's 0 as QR returns it, in a Jacobian whose largest entry is 40.
-        assert!(is_neutral(&mode(1.8e-16), 40.0));
-        // The paper's slow growing oscillation has Re λ = 0.0024 beside entries of 187.
-        assert!(!is_neutral(&mode(0.0024), 187.5));
+        assert!(is_neutral(&mode(0.0, 0.0)));
+        assert!(is_neutral(&mode(1e-12, 29.0)));
+        // Slow modes stay what they are, whatever sits beside them in the spectrum.
+        assert!(!is_neutral(&mode(1.0, 0.0)));
+        assert!(!is_neutral(&mode(-100.0, 0.0)));
+        assert!(!is_neutral(&mode(2.4e-3, 2.2e-3)));
     }
 
     #[test]

@@ -13,7 +13,8 @@ pub struct Reach(usize);
 impl Reach {
     /// The reach of code that touches `slots`.
     pub fn of(slots: impl IntoIterator<Item = usize>) -> Reach {
-        Reach(slots.into_iter().map(|s| s + 1).max().unwrap_or(0))
+        let past = |s: usize| s.checked_add(1).expect("a slot index below usize::MAX");
+        Reach(slots.into_iter().map(past).max().unwrap_or(0))
     }
 
     pub fn join(self, other: Reach) -> Reach {

@@ -12,10 +12,15 @@ pub fn significant(x: f64) -> String {
     }
     let digits = 7 - 1 - x.abs().log10().floor() as i32;
     if (-4..=10).contains(&digits) {
-        format!("{:.*}", digits.max(0) as usize, x)
-            .trim_end_matches('0')
-            .trim_end_matches('.')
-            .to_string()
+        let fixed = format!("{:.*}", digits.max(0) as usize, x);
+        // Only a fraction's zeros go: those of 1e10 are its digits.
+        match fixed.contains('.') {
+            true => fixed
+                .trim_end_matches('0')
+                .trim_end_matches('.')
+                .to_string(),
+            false => fixed,
+        }
     } else {
         format!("{x:.6e}")
     }
@@ -286,5 +291,8 @@ mod tests {
         assert_eq!(significant(187.2718), "187.2718");
         assert_eq!(significant(1.0), "1");
         assert_eq!(significant(-2.5e-9), "-2.500000e-9");
+        assert_eq!(significant(-1e10), "-10000000000");
+        assert_eq!(significant(1.5e8), "150000000");
+        assert_eq!(significant(120.0), "120");
     }
 }

@@ -105,7 +105,7 @@ impl Simulation<'_> {
         }
         // Each k cut to the levels' length, so that the loop below needs no bounds checks.
         let mut terms: [(&[f64], f64); 7] = [(&[], 0.0); 7];
-        debug_assert!(weights.len() <= terms.len());
+        assert!(weights.len() <= terms.len(), "at most 7 stages");
         for (term, &(k, w)) in terms.iter_mut().zip(weights) {
             *term = (&self.stages.k[k][..n], w);
         }

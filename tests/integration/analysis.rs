@@ -259,3 +259,14 @@ fn a_jacobian_that_is_not_finite_skips_the_stability_check_with_the_reason() {
     assert_eq!(output.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&output.stderr).contains("not finite"));
 }
+
+#[test]
+fn a_slow_mode_beside_a_huge_coupling_still_limits_the_step() {
+    let output = stockflow(&["check", "tests/analysis/stiff_coupling.lst"]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("the mode -100 needs dt <= 0.02"),
+        "{stderr}"
+    );
+}
