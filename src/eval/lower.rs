@@ -1,6 +1,7 @@
 //! Lowers a model to nodes over slots: consts and run settings folded in, ops in order.
 
 use super::compile::{Tree, compile};
+use super::inline::{Inlined, Programs, inline};
 use super::*;
 use crate::builtins::Builtin;
 use crate::builtins::graph::Table;
@@ -31,6 +32,9 @@ pub struct Lowered {
     /// Auxiliaries that only the output reads and that cannot fail, in dependency order:
     /// computed after `step_ops` only at the steps whose values are seen.
     pub output_ops: Vec<Op>,
+    /// What the step loop runs: the programs above with some auxiliaries folded into their
+    /// one reader. The programs above say what each value is and name the one that fails.
+    pub inlined: Inlined,
     /// What later integrator stages recompute: the step ops that the rates need, less the
     /// once-per-step hidden states.
     pub stage_ops: Vec<Op>,
@@ -113,7 +117,7 @@ pub fn lower(
     let step_ops: Vec<Op> = model.aux_order.iter().map(|&r| lowerer.op(r)).collect();
     // Auxiliaries that only feed the output need no values at intermediate stages.
     let needed = model.needed_by_rates();
-    let stage_ops = model
+    let stage_ops: Vec<Op> = model
         .aux_order
         .iter()
         .zip(&step_ops)
@@ -132,7 +136,7 @@ pub fn lower(
         .collect();
     let history_len = lowerer.memory.iter().map(|m| m.len).sum::<u32>() as usize;
     let Lowerer {
-        nodes,
+        mut nodes,
         values,
         constant,
         ..
@@ -147,8 +151,21 @@ pub fn lower(
         &layout,
         model.hidden.len(),
     );
+    let rate_args: Vec<Arg> = rates.iter().map(|&(rate, _)| rate).collect();
+    let inlined = inline(
+        &mut nodes,
+        Programs {
+            step: &step_ops,
+            stage: &stage_ops,
+            output: &output_ops,
+            rates: &rate_args,
+            commits: &commit_ops,
+            slots: layout.len,
+        },
+    );
     Ok(Lowered {
         nodes,
+        inlined,
         initial: values,
         init_ops,
         step_ops,
@@ -176,7 +193,7 @@ impl Lowered {
 
 /// Calls `f` on every operand in the expression `a`, `a` included, while it returns true;
 /// false if it stopped. Walked without recursion: sums can be 100,000s of terms deep.
-fn visit(nodes: &[Node], a: Arg, f: &mut impl FnMut(Arg) -> bool) -> bool {
+pub(super) fn visit(nodes: &[Node], a: Arg, f: &mut impl FnMut(Arg) -> bool) -> bool {
     let mut pending = vec![a];
     while let Some(a) = pending.pop() {
         if !f(a) {

@@ -2,6 +2,7 @@
 //! step loop walks.
 
 pub mod compile;
+pub mod inline;
 pub mod lower;
 pub mod slots;
 

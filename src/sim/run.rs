@@ -123,11 +123,14 @@ impl Program {
             tables: &lowered.tables,
         };
         let mut scratch = Scratch::new(lowered.initial.len());
+        let inlined = &lowered.inlined;
+        let mut block =
+            |runs: &[Op], defines: &[Op]| Block::new(&tree, runs, defines, &mut scratch);
         Program {
-            init: Block::new(&tree, &lowered.init_ops, &mut scratch),
-            step: Block::new(&tree, &lowered.step_ops, &mut scratch),
-            output: Block::new(&tree, &lowered.output_ops, &mut scratch),
-            stage: Block::new(&tree, &lowered.stage_ops, &mut scratch),
+            init: block(&lowered.init_ops, &lowered.init_ops),
+            step: block(&inlined.step, &lowered.step_ops),
+            output: block(&inlined.output, &lowered.output_ops),
+            stage: block(&inlined.stage, &lowered.stage_ops),
             commits: lowered
                 .commit_ops
                 .iter()
@@ -154,13 +157,15 @@ impl Program {
 /// A program's ops, and the form the loop runs them in: runs of auxiliaries as bare closures
 /// between the once-per-step states, so that an auxiliary costs one call and one store.
 pub(super) struct Block {
+    /// The program's ops, each auxiliary on its own: what names the value that failed.
     pub(super) ops: Vec<CompiledOp>,
+    /// What the loop runs, with auxiliaries folded into their readers (`eval::inline`).
     segments: Vec<Segment>,
 }
 
 enum Segment {
-    /// Once-per-step states: `ops[range]`.
-    Hidden(std::ops::Range<usize>),
+    /// Once-per-step states.
+    Hidden(Vec<CompiledOp>),
     Evals(Evals),
 }
 
@@ -187,14 +192,13 @@ impl Evals {
 }
 
 impl Block {
-    fn new(tree: &Tree, ops: &[Op], scratch: &mut Scratch) -> Block {
+    /// The block that runs `runs`, which computes what `defines` says.
+    fn new(tree: &Tree, runs: &[Op], defines: &[Op], scratch: &mut Scratch) -> Block {
         let mut segments = Vec::new();
-        let mut start = 0;
-        for run in ops.chunk_by(|a, b| a.kind.once_per_step() == b.kind.once_per_step()) {
-            let range = start..start + run.len();
-            start = range.end;
+        for run in runs.chunk_by(|a, b| a.kind.once_per_step() == b.kind.once_per_step()) {
             if run[0].kind.once_per_step() {
-                segments.push(Segment::Hidden(range));
+                let ops = run.iter().map(|op| compile_op(tree, op)).collect();
+                segments.push(Segment::Hidden(ops));
                 continue;
             }
             let mut equations = Vec::new();
@@ -206,7 +210,7 @@ impl Block {
             segments.push(Segment::Evals(Evals::new(equations)));
         }
         Block {
-            ops: ops.iter().map(|op| compile_op(tree, op)).collect(),
+            ops: defines.iter().map(|op| compile_op(tree, op)).collect(),
             segments,
         }
     }
@@ -388,8 +392,8 @@ impl<'p> Simulation<'p> {
                 Segment::Hidden(_) if matches!(phase, Phase::Frozen) => {}
                 // A hidden state is checked where it is used: it may sit in an IF branch
                 // that is not taken (IF(X > 0, DERIVN(LN(X), 1), 0)).
-                Segment::Hidden(range) => {
-                    for op in &block.ops[range.clone()] {
+                Segment::Hidden(ops) => {
+                    for op in ops {
                         self.values[op.target] = memory.value(&op.kind, phase, &self.values);
                     }
                 }
@@ -400,16 +404,20 @@ impl<'p> Simulation<'p> {
         if all_finite(&self.values[self.program.checked.clone()]) {
             return Ok(());
         }
-        // Each auxiliary is written once, so the first op in order whose value is not finite
-        // is the one that failed.
-        let failed = block.ops.iter().find(|op| {
-            matches!(op.kind, CompiledKind::Eval(_)) && !self.values[op.target].is_finite()
-        });
-        match failed {
-            Some(op) => Err(self.not_finite(op.var, Quantity::Value, self.values[op.target])),
-            // Only a value no op of this program wrote (a level between two stages).
-            None => Ok(()),
+        // The loop may not have written an auxiliary it folded into its reader, so the
+        // auxiliaries are computed again, each on its own and in order: they are pure, so
+        // they take the values the loop made, and the first that is not finite failed.
+        for op in &block.ops {
+            if let CompiledKind::Eval(code) = &op.kind {
+                let value = code.eval(&self.values);
+                self.values[op.target] = value;
+                if !value.is_finite() {
+                    return Err(self.not_finite(op.var, Quantity::Value, value));
+                }
+            }
         }
+        // Only a value no op of this program wrote (a level between two stages).
+        Ok(())
     }
 
     pub(super) fn not_finite(&self, var: VarId, what: Quantity, value: f64) -> RunError {

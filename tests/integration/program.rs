@@ -1,8 +1,10 @@
 //! What the step program computes when: auxiliaries only the output reads, and only when they
-//! cannot fail, wait for the steps whose values are seen.
+//! cannot fail, wait for the steps whose values are seen; auxiliaries that one equation reads
+//! at the head of its sum are folded into it.
 
-use super::support::{column, run, session};
-use stockflow::eval::lower::{Fixed, lower};
+use super::support::{column, run, session, with_method};
+use stockflow::eval::lower::{Fixed, Lowered, lower};
+use stockflow::model::Method;
 
 const OUTPUTS: &str = "settings start = 0, stop = 1, dt = 0.1, save_every = 0.5
 init L = 1
@@ -15,23 +17,87 @@ aux D = A + 1
 aux E = MAX(ABS(R), IF(L > 0.5, 1, 0))
 ";
 
-#[test]
-fn only_auxiliaries_that_nothing_reads_and_cannot_fail_wait_for_saved_rows() {
-    let session = session(OUTPUTS);
+/// The listing lowered for 0..1 with dt 0.1, and a way to name its ops.
+fn lowered(text: &str) -> (Lowered, impl Fn(&[stockflow::eval::Op]) -> Vec<String>) {
+    let session = session(text);
     let fixed = Fixed {
         start: 0.0,
         stop: 1.0,
         dt: 0.1,
     };
     let lowered = lower(&session.model, fixed, &[]).unwrap();
-    let names = |ops: &[stockflow::eval::Op]| -> Vec<String> {
+    let names = move |ops: &[stockflow::eval::Op]| -> Vec<String> {
         ops.iter()
             .map(|op| session.model.vars[op.var].name.clone())
             .collect()
     };
+    (lowered, names)
+}
+
+#[test]
+fn only_auxiliaries_that_nothing_reads_and_cannot_fail_wait_for_saved_rows() {
+    let (lowered, names) = lowered(OUTPUTS);
     // A is read by D, which can overflow; B divides; D adds; R feeds the level.
     assert_eq!(names(&lowered.output_ops), ["C", "E"]);
     assert_eq!(names(&lowered.step_ops), ["R", "A", "B", "D"]);
+}
+
+const FOLDS: &str = "settings start = 0, stop = 1, dt = 0.1, save_every = 0.5
+init L = 1
+flow L = +dt*R
+init M = 0
+flow M = +dt*S
+aux A = L + 1
+aux B = A - 2*L
+aux C = L - 3
+aux D = 2*C
+aux E = L*L
+aux F = L - E
+aux G = ABS(L)
+aux H = G + G
+aux Q = H
+aux P = D + B + F + Q
+aux R = -P
+aux S = L*2
+aux T = L + 1
+aux U = DERIVN(T, 1) + 1
+aux V = U + T
+";
+
+#[test]
+fn an_auxiliary_one_equation_reads_at_the_head_of_its_sum_is_folded_into_it() {
+    let (lowered, names) = lowered(FOLDS);
+    // A heads B's sum, C is the sum D scales, D heads P's sum, H is all of Q, U heads V's
+    // sum. E is not at the head of F, G is read twice, Q and P are not at a head, S feeds a
+    // level, and T is read by DERIVN too (the hidden state that U's op in `step` computes).
+    assert_eq!(names(&lowered.inlined.folded), ["A", "C", "D", "H", "U"]);
+    assert_eq!(
+        names(&lowered.inlined.step),
+        ["B", "E", "F", "G", "Q", "P", "R", "S", "T", "U", "V"]
+    );
+    assert_eq!(names(&lowered.inlined.output), ["A", "C", "D", "H", "U"]);
+}
+
+#[test]
+fn folded_auxiliaries_have_their_values_at_every_saved_row() {
+    for method in [Method::Euler, Method::Rk4, Method::Rk45, Method::Ros2] {
+        let table = super::support::run_with(FOLDS, &with_method(method));
+        let level = column(&table, "L");
+        let expect = |f: fn(f64) -> f64| level.iter().map(|&l| f(l)).collect::<Vec<f64>>();
+        assert_eq!(column(&table, "A"), expect(|l| l + 1.0));
+        assert_eq!(column(&table, "C"), expect(|l| l - 3.0));
+        assert_eq!(column(&table, "D"), expect(|l| 2.0 * (l - 3.0)));
+        assert_eq!(column(&table, "H"), expect(|l| l.abs() + l.abs()));
+        fn p(l: f64) -> f64 {
+            2.0 * (l - 3.0) + ((l + 1.0) - 2.0 * l) + (l - l * l) + (l.abs() + l.abs())
+        }
+        assert_eq!(column(&table, "P"), expect(p));
+        assert_eq!(column(&table, "R"), expect(|l| -p(l)));
+        let (u, t) = (column(&table, "U"), column(&table, "T"));
+        let v: Vec<f64> = u.iter().zip(&t).map(|(u, t)| u + t).collect();
+        assert_eq!(column(&table, "V"), v);
+        assert!(level.len() >= 3, "{method:?}");
+    }
 }
 
 #[test]

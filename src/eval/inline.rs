@@ -1,0 +1,179 @@
+//! Folds an auxiliary that one equation alone reads into the head of that equation's sum, so
+//! that the step loop makes one call for the two.
+
+use super::lower::visit;
+use super::{Arg, Commit, Node, Op, OpKind, Slot};
+
+/// The programs the step loop runs: `Lowered`'s step, stage and output ops with some
+/// auxiliaries folded into their one reader.
+///
+/// A folded auxiliary is computed inside its reader at every step, and on its own only with
+/// the output, at the steps whose values are seen. It sits where a non-finite value cannot
+/// vanish (the head of a sum, the sum a slot multiplies, or the whole equation), so its
+/// reader is not finite whenever it is not, and the step still stops. The step loop then
+/// recomputes the unfolded program to name the first value that failed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Inlined {
+    pub step: Vec<Op>,
+    pub stage: Vec<Op>,
+    /// The folded auxiliaries, in order, then the output ops (which may read them).
+    pub output: Vec<Op>,
+    /// The ops of `step` that were folded into another, in order.
+    pub folded: Vec<Op>,
+}
+
+/// What the step program is made of, before folding.
+pub(super) struct Programs<'a> {
+    pub step: &'a [Op],
+    pub stage: &'a [Op],
+    pub output: &'a [Op],
+    pub rates: &'a [Arg],
+    pub commits: &'a [Commit],
+    /// Slots at and past this are literals, which no op writes.
+    pub slots: usize,
+}
+
+/// Folds every auxiliary whose one reader, in the step ops, rates and commits together,
+/// is an equation that has it at the head of its sum.
+pub(super) fn inline(nodes: &mut Vec<Node>, programs: Programs) -> Inlined {
+    let readers = readers(nodes, &programs);
+    // The equation of each auxiliary computed so far, itself with what it folded.
+    let mut equation: Vec<Option<Arg>> = vec![None; programs.slots];
+    let mut folded = vec![false; programs.slots];
+    for op in programs.step {
+        let OpKind::Eval(a) = op.kind else { continue };
+        // Literal slots lie past both vectors.
+        let single = |s: Slot| {
+            let s = s as usize;
+            (readers.get(s) == Some(&1)).then(|| equation[s]).flatten()
+        };
+        let a = match fold_head(nodes, a, single) {
+            Some((x, with)) => {
+                folded[x as usize] = true;
+                with
+            }
+            None => a,
+        };
+        equation[op.target as usize] = Some(a);
+    }
+    // A stage op that is not a step op is one only the output reads once consts are folded
+    // (`IF(K, 1, A)` with K a const); nothing at a stage needs it.
+    let kept = |ops: &[Op]| -> Vec<Op> {
+        ops.iter()
+            .filter(|op| !folded[op.target as usize])
+            .filter_map(|op| match op.kind {
+                OpKind::Eval(_) => equation[op.target as usize].map(|a| Op {
+                    kind: OpKind::Eval(a),
+                    ..*op
+                }),
+                _ => Some(*op),
+            })
+            .collect()
+    };
+    let folded: Vec<Op> = programs
+        .step
+        .iter()
+        .filter(|op| folded[op.target as usize])
+        .copied()
+        .collect();
+    Inlined {
+        step: kept(programs.step),
+        stage: kept(programs.stage),
+        output: folded.iter().chain(programs.output).copied().collect(),
+        folded,
+    }
+}
+
+/// How many times each slot is read by the step ops (hidden states included), the rates
+/// and the commits: everything computed at each step that could read an auxiliary.
+fn readers(nodes: &[Node], programs: &Programs) -> Vec<u32> {
+    let mut readers = vec![0u32; programs.slots];
+    let ops = programs.step.iter().flat_map(|op| op.kind.args());
+    let commits = programs.commits.iter().map(Commit::arg);
+    for a in ops.chain(programs.rates.iter().copied()).chain(commits) {
+        visit(nodes, a, &mut |x| {
+            if let Some(n) = x.as_slot().and_then(|s| readers.get_mut(s as usize)) {
+                *n = n.saturating_add(1);
+            }
+            true
+        });
+    }
+    readers
+}
+
+/// `y` with one auxiliary `single` offers folded in, and that auxiliary's slot. The places
+/// are where compiling makes one closure of the two: `y` itself (a copy), the first term of
+/// the chain of `+` and `-` at its root (the chain continues into the folded one's terms),
+/// and the sum a slot multiplies at its root (which then becomes that chain).
+fn fold_head(
+    nodes: &mut Vec<Node>,
+    y: Arg,
+    single: impl Fn(Slot) -> Option<Arg>,
+) -> Option<(Slot, Arg)> {
+    if let Some(s) = y.as_slot() {
+        return single(s).map(|x| (s, x));
+    }
+    let root = nodes[y.index()];
+    if let Node::Mul(p, q) = root {
+        for (scale, rest, scale_first) in [(p, q, true), (q, p, false)] {
+            if scale.as_slot().is_none() {
+                continue;
+            }
+            let folded = match rest.as_slot() {
+                Some(s) => single(s).filter(|&x| is_chain(nodes, x)).map(|x| (s, x)),
+                None => fold_chain_head(nodes, rest, &single),
+            };
+            if let Some((s, rest)) = folded {
+                let node = if scale_first {
+                    Node::Mul(scale, rest)
+                } else {
+                    Node::Mul(rest, scale)
+                };
+                return Some((s, push(nodes, node)));
+            }
+        }
+        return None;
+    }
+    fold_chain_head(nodes, y, &single)
+}
+
+/// The chain at `c` with its first term folded, if that term is an auxiliary `single`
+/// offers. The chain's nodes down to that term are copied; the rest is shared.
+fn fold_chain_head(
+    nodes: &mut Vec<Node>,
+    c: Arg,
+    single: &impl Fn(Slot) -> Option<Arg>,
+) -> Option<(Slot, Arg)> {
+    // Walked without recursion: chains can be 100,000s of terms long.
+    let mut spine = Vec::new();
+    let mut at = c;
+    while let Some(node @ (Node::Add(left, _) | Node::Sub(left, _))) =
+        at.is_node().then(|| nodes[at.index()])
+    {
+        spine.push(node);
+        at = left;
+    }
+    if spine.is_empty() {
+        return None;
+    }
+    let s = at.as_slot()?;
+    let mut with = single(s)?;
+    for node in spine.into_iter().rev() {
+        let node = match node {
+            Node::Add(_, right) => Node::Add(with, right),
+            Node::Sub(_, right) => Node::Sub(with, right),
+            _ => unreachable!("the spine holds only + and -"),
+        };
+        with = push(nodes, node);
+    }
+    Some((s, with))
+}
+
+fn is_chain(nodes: &[Node], a: Arg) -> bool {
+    a.is_node() && matches!(nodes[a.index()], Node::Add(..) | Node::Sub(..))
+}
+
+fn push(nodes: &mut Vec<Node>, node: Node) -> Arg {
+    nodes.push(node);
+    Arg::node((nodes.len() - 1) as u32)
+}
