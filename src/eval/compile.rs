@@ -416,6 +416,10 @@ fn sum(scale: usize, terms: Vec<Term>) -> Closure {
         6 => sized::<6>(reach, scale, &terms),
         7 => sized::<7>(reach, scale, &terms),
         8 => sized::<8>(reach, scale, &terms),
+        9 => sized::<9>(reach, scale, &terms),
+        10 => sized::<10>(reach, scale, &terms),
+        11 => sized::<11>(reach, scale, &terms),
+        12 => sized::<12>(reach, scale, &terms),
         _ => {
             let terms = terms.into_boxed_slice();
             Box::new(move |v| {
