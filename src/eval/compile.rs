@@ -674,7 +674,16 @@ fn if_closure(tree: &Tree, cond: Arg, a: Code, b: Code) -> Closure {
             })
         }
     }
-    fn fused(tree: &Tree, x: Arg, y: Arg, a: Code, b: Code, test: fn(f64, f64) -> bool) -> Closure {
+    // Generic, not a `fn` pointer: each comparison is compiled into its closure rather than
+    // called through a pointer (measured 4 calls a step on the paper's model).
+    fn fused(
+        tree: &Tree,
+        x: Arg,
+        y: Arg,
+        a: Code,
+        b: Code,
+        test: impl Fn(f64, f64) -> bool + 'static,
+    ) -> Closure {
         with_pair(tree, x, y, Test { test, a, b })
     }
     match cond.is_node().then(|| tree.nodes[cond.index()]) {
