@@ -1,8 +1,10 @@
 //! Folds an auxiliary that one equation alone reads into the head of that equation's sum, so
-//! that the step loop makes one call for the two.
+//! that the step loop makes one call for the two; and groups the once-per-step states, each
+//! group costing the loop a change of kind.
 
 use super::lower::visit;
 use super::{Arg, Commit, Node, Op, OpKind, Slot};
+use std::collections::BTreeSet;
 
 /// The programs the step loop runs: `Lowered`'s step, stage and output ops with some
 /// auxiliaries folded into their one reader.
@@ -76,12 +78,70 @@ pub(super) fn inline(nodes: &mut Vec<Node>, programs: Programs) -> Inlined {
         .filter(|op| folded[op.target as usize])
         .copied()
         .collect();
+    let step = kept(programs.step);
     Inlined {
-        step: kept(programs.step),
+        step: grouped(nodes, step, programs.slots),
         stage: kept(programs.stage),
         output: folded.iter().chain(programs.output).copied().collect(),
         folded,
     }
+}
+
+/// `ops` reordered so that once-per-step states and auxiliaries alternate as few times as
+/// their dependencies allow: two ops of which one reads what the other writes keep their
+/// order, and of the ready ops of the kind at hand the earliest goes next. No op then reads
+/// a different value, and the unfolded program, in its own order, still names the first
+/// value that fails.
+fn grouped(nodes: &[Node], ops: Vec<Op>, slots: usize) -> Vec<Op> {
+    let mut writer = vec![None; slots];
+    for (i, op) in ops.iter().enumerate() {
+        writer[op.target as usize] = Some(i);
+    }
+    let mut edges = Vec::new();
+    for (i, op) in ops.iter().enumerate() {
+        for a in op.kind.args() {
+            visit(nodes, a, &mut |x| {
+                if let Some(&Some(j)) = x.as_slot().and_then(|s| writer.get(s as usize))
+                    && j != i
+                {
+                    edges.push((i.min(j), i.max(j)));
+                }
+                true
+            });
+        }
+    }
+    edges.sort_unstable();
+    edges.dedup();
+    // Every edge goes forward in the given order, so the order below always finds a ready op.
+    let mut waiting = vec![0usize; ops.len()];
+    let mut after: Vec<Vec<usize>> = vec![Vec::new(); ops.len()];
+    for (first, then) in edges {
+        waiting[then] += 1;
+        after[first].push(then);
+    }
+    let hidden = |i: usize| ops[i].kind.once_per_step();
+    let mut ready = [BTreeSet::new(), BTreeSet::new()];
+    for i in (0..ops.len()).filter(|&i| waiting[i] == 0) {
+        ready[usize::from(hidden(i))].insert(i);
+    }
+    let mut kind = ops
+        .first()
+        .map_or(0, |op| usize::from(op.kind.once_per_step()));
+    let mut order = Vec::with_capacity(ops.len());
+    while order.len() < ops.len() {
+        let Some(i) = ready[kind].pop_first() else {
+            kind = 1 - kind;
+            continue;
+        };
+        order.push(ops[i]);
+        for &r in &after[i] {
+            waiting[r] -= 1;
+            if waiting[r] == 0 {
+                ready[usize::from(hidden(r))].insert(r);
+            }
+        }
+    }
+    order
 }
 
 /// How many times each slot is read by the step ops (hidden states included), the rates

@@ -62,6 +62,7 @@ aux S = L*2
 aux T = L + 1
 aux U = DERIVN(T, 1) + 1
 aux V = U + T
+aux W = PULSE(1, 0.5, 1) + L
 ";
 
 #[test]
@@ -69,11 +70,14 @@ fn an_auxiliary_one_equation_reads_at_the_head_of_its_sum_is_folded_into_it() {
     let (lowered, names) = lowered(FOLDS);
     // A heads B's sum, C is the sum D scales, D heads P's sum, H is all of Q, U heads V's
     // sum. E is not at the head of F, G is read twice, Q and P are not at a head, S feeds a
-    // level, and T is read by DERIVN too (the hidden state that U's op in `step` computes).
+    // level, and T is read by DERIVN too. The once-per-step states (DERIVN in U, PULSE in W)
+    // run together, before the auxiliaries that read them.
     assert_eq!(names(&lowered.inlined.folded), ["A", "C", "D", "H", "U"]);
     assert_eq!(
         names(&lowered.inlined.step),
-        ["B", "E", "F", "G", "Q", "P", "R", "S", "T", "U", "V"]
+        [
+            "B", "E", "F", "G", "Q", "P", "R", "S", "T", "U", "W", "V", "W"
+        ]
     );
     assert_eq!(names(&lowered.inlined.output), ["A", "C", "D", "H", "U"]);
 }
