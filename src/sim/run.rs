@@ -108,8 +108,6 @@ pub(super) struct Program {
     pub(super) rates_read_no_level: bool,
     /// The rates when each is one slot (flows written `dt*AUX`).
     pub(super) slot_rates: Option<SlotRates>,
-    /// The slots of the levels and auxiliaries, which ops must leave finite.
-    checked: std::ops::Range<usize>,
     /// The slot vector before the run: the lowered slots, then the scratch slots of sums.
     initial: Vec<f64>,
 }
@@ -148,7 +146,6 @@ impl Program {
                 .iter()
                 .any(|&(rate, _)| lowered.reads_any(rate, &levels)),
             slot_rates: SlotRates::new(lowered),
-            checked: lowered.layout.first_level..lowered.layout.len - lowered.hidden_count,
             initial: [&lowered.initial[..], scratch.values()].concat(),
         }
     }
@@ -161,6 +158,9 @@ pub(super) struct Block {
     pub(super) ops: Vec<CompiledOp>,
     /// What the loop runs, with auxiliaries folded into their readers (`eval::inline`).
     segments: Vec<Segment>,
+    /// The slots from the first to the last that the loop's auxiliaries write: only their
+    /// values can make the block fail, so only they are scanned.
+    written: std::ops::Range<usize>,
 }
 
 enum Segment {
@@ -209,9 +209,15 @@ impl Block {
             }
             segments.push(Segment::Evals(Evals::new(equations)));
         }
+        let targets = runs.iter().filter(|op| !op.kind.once_per_step());
+        let (first, last) = targets.fold((usize::MAX, 0), |(first, last), op| {
+            let t = op.target as usize;
+            (first.min(t), last.max(t + 1))
+        });
         Block {
             ops: defines.iter().map(|op| compile_op(tree, op)).collect(),
             segments,
+            written: first.min(last)..last,
         }
     }
 }
@@ -400,8 +406,8 @@ impl<'p> Simulation<'p> {
             }
         }
         // Checked once for the whole program rather than per op, by a branch-free scan of
-        // the levels and auxiliaries (measured faster than checking each value as it is made).
-        if all_finite(&self.values[self.program.checked.clone()]) {
+        // what it wrote (measured faster than checking each value as it is made).
+        if all_finite(&self.values[block.written.clone()]) {
             return Ok(());
         }
         // The loop may not have written an auxiliary it folded into its reader, so the
