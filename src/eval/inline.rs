@@ -41,7 +41,8 @@ pub(super) fn inline(nodes: &mut Vec<Node>, programs: Programs) -> Inlined {
     let readers = readers(nodes, &programs);
     // The equation of each auxiliary computed so far, itself with what it folded.
     let mut equation: Vec<Option<Arg>> = vec![None; programs.slots];
-    let mut folded = vec![false; programs.slots];
+    // The slot of the equation each folded auxiliary went into.
+    let mut folded_into: Vec<Option<usize>> = vec![None; programs.slots];
     for op in programs.step {
         let OpKind::Eval(a) = op.kind else { continue };
         // Literal slots lie past both vectors.
@@ -51,40 +52,74 @@ pub(super) fn inline(nodes: &mut Vec<Node>, programs: Programs) -> Inlined {
         };
         let a = match fold_head(nodes, a, single) {
             Some((x, with)) => {
-                folded[x as usize] = true;
+                folded_into[x as usize] = Some(op.target as usize);
                 with
             }
             None => a,
         };
         equation[op.target as usize] = Some(a);
     }
-    // A stage op that is not a step op is one only the output reads once consts are folded
-    // (`IF(K, 1, A)` with K a const); nothing at a stage needs it.
-    let kept = |ops: &[Op]| -> Vec<Op> {
-        ops.iter()
-            .filter(|op| !folded[op.target as usize])
-            .filter_map(|op| match op.kind {
-                OpKind::Eval(_) => equation[op.target as usize].map(|a| Op {
-                    kind: OpKind::Eval(a),
-                    ..*op
-                }),
-                _ => Some(*op),
-            })
-            .collect()
+    let runs = |op: &Op| match op.kind {
+        OpKind::Eval(a) => Op {
+            kind: OpKind::Eval(equation[op.target as usize].unwrap_or(a)),
+            ..*op
+        },
+        _ => *op,
     };
     let folded: Vec<Op> = programs
         .step
         .iter()
-        .filter(|op| folded[op.target as usize])
+        .filter(|op| folded_into[op.target as usize].is_some())
         .copied()
         .collect();
-    let step = kept(programs.step);
+    let step = programs
+        .step
+        .iter()
+        .filter(|op| folded_into[op.target as usize].is_none());
+    let step = step.map(runs).collect();
     Inlined {
         step: grouped(nodes, step, programs.slots),
-        stage: kept(programs.stage),
+        stage: stage(nodes, programs.stage, &folded_into, runs, programs.slots),
         output: folded.iter().chain(programs.output).copied().collect(),
         folded,
     }
+}
+
+/// The stage program: `ops` as they run, less the folded auxiliaries that no op left in it
+/// reads. A stage keeps one whose reader it does not compute (the rates may need it only
+/// through a reader that consts folded away, `IF(K, 1, X)`), and one that an op computed at
+/// a stage but only with the output at a step reads.
+fn stage(
+    nodes: &[Node],
+    ops: &[Op],
+    folded_into: &[Option<usize>],
+    runs: impl Fn(&Op) -> Op,
+    slots: usize,
+) -> Vec<Op> {
+    // Computed at a stage: kept, or absorbed into something that is.
+    let mut covered = vec![false; slots];
+    let mut read = vec![false; slots];
+    let mut kept = Vec::with_capacity(ops.len());
+    // Readers come after what they read, so walking back decides every reader first.
+    for op in ops.iter().rev() {
+        let target = op.target as usize;
+        covered[target] = true;
+        if folded_into[target].is_some_and(|reader| covered[reader]) && !read[target] {
+            continue;
+        }
+        let op = runs(op);
+        for a in op.kind.args() {
+            visit(nodes, a, &mut |x| {
+                if let Some(r) = x.as_slot().and_then(|s| read.get_mut(s as usize)) {
+                    *r = true;
+                }
+                true
+            });
+        }
+        kept.push(op);
+    }
+    kept.reverse();
+    kept
 }
 
 /// `ops` reordered so that once-per-step states and auxiliaries alternate as few times as
@@ -180,7 +215,7 @@ fn fold_head(
                 continue;
             }
             let folded = match rest.as_slot() {
-                Some(s) => single(s).filter(|&x| is_chain(nodes, x)).map(|x| (s, x)),
+                Some(s) => single(s).filter(|&x| is_flat(nodes, x)).map(|x| (s, x)),
                 None => fold_chain_head(nodes, rest, &single),
             };
             if let Some((s, rest)) = folded {
@@ -217,7 +252,7 @@ fn fold_chain_head(
         return None;
     }
     let s = at.as_slot()?;
-    let mut with = single(s)?;
+    let mut with = single(s).filter(|&x| is_flat(nodes, x))?;
     for node in spine.into_iter().rev() {
         let node = match node {
             Node::Add(_, right) => Node::Add(with, right),
@@ -229,8 +264,17 @@ fn fold_chain_head(
     Some((s, with))
 }
 
-fn is_chain(nodes: &[Node], a: Arg) -> bool {
-    a.is_node() && matches!(nodes[a.index()], Node::Add(..) | Node::Sub(..))
+/// Whether `a` folds into a sum without nesting: a chain of `+` and `-` (whose terms become
+/// the sum's), a slot or a product of two. Anything else would sit in the sum as a term of
+/// its own, so that a chain of auxiliaries folding into each other would nest a level for
+/// each (and compiling it recurse as deep).
+fn is_flat(nodes: &[Node], a: Arg) -> bool {
+    match a.is_node().then(|| nodes[a.index()]) {
+        None => true,
+        Some(Node::Add(..) | Node::Sub(..)) => true,
+        Some(Node::Mul(x, y)) => x.as_slot().is_some() && y.as_slot().is_some(),
+        Some(_) => false,
+    }
 }
 
 fn push(nodes: &mut Vec<Node>, node: Node) -> Arg {

@@ -68,18 +68,19 @@ aux W = PULSE(1, 0.5, 1) + L
 #[test]
 fn an_auxiliary_one_equation_reads_at_the_head_of_its_sum_is_folded_into_it() {
     let (lowered, names) = lowered(FOLDS);
-    // A heads B's sum, C is the sum D scales, D heads P's sum, H is all of Q, U heads V's
-    // sum. E is not at the head of F, G is read twice, Q and P are not at a head, S feeds a
-    // level, and T is read by DERIVN too. The once-per-step states (DERIVN in U, PULSE in W)
-    // run together, before the auxiliaries that read them.
-    assert_eq!(names(&lowered.inlined.folded), ["A", "C", "D", "H", "U"]);
+    // A heads B's sum, C is the sum D scales, H is all of Q, U heads V's sum. D heads P's
+    // sum but is a product with a sum in it, which would nest there; E is not at the head of
+    // F, G is read twice, Q and P are not at a head, S feeds a level, and T is read by DERIVN
+    // too. The once-per-step states (DERIVN in U, PULSE in W) run together, before the
+    // auxiliaries that read them.
+    assert_eq!(names(&lowered.inlined.folded), ["A", "C", "H", "U"]);
     assert_eq!(
         names(&lowered.inlined.step),
         [
-            "B", "E", "F", "G", "Q", "P", "R", "S", "T", "U", "W", "V", "W"
+            "B", "D", "E", "F", "G", "Q", "P", "R", "S", "T", "U", "W", "V", "W"
         ]
     );
-    assert_eq!(names(&lowered.inlined.output), ["A", "C", "D", "H", "U"]);
+    assert_eq!(names(&lowered.inlined.output), ["A", "C", "H", "U"]);
 }
 
 #[test]
@@ -115,4 +116,32 @@ fn waiting_auxiliaries_have_their_values_at_every_saved_row() {
     assert_eq!(column(&table, "E"), expected);
     assert_eq!(column(&table, "C"), vec![1.0; level.len()]);
     assert_eq!(level.len(), 3);
+}
+
+/// `n` auxiliaries, each read once by the next: alternately half the one before and the one
+/// before plus the level (1, its rate 0), so that they are 2, 1, 2, 1, ... exactly.
+fn alternating_chain(n: usize) -> String {
+    let mut text = String::from("settings stop = 1, dt = 0.5\nconst K = 0.5\ninit L = 1\n");
+    text.push_str("aux X0 = L + 1\n");
+    for i in 1..n {
+        let p = i - 1;
+        let equation = if i % 2 == 1 {
+            format!("K*X{p}")
+        } else {
+            format!("X{p} + L")
+        };
+        text.push_str(&format!("aux X{i} = {equation}\n"));
+    }
+    text.push_str(&format!("flow L = +dt*X{} * 0\n", n - 1));
+    text
+}
+
+#[test]
+fn folding_a_long_chain_of_auxiliaries_nests_nothing() {
+    // Folding each into the next would nest 10,000 levels of scratch terms, and compiling
+    // them recurse as deep: past the 2 MiB stack of a test thread.
+    let n = 20_000;
+    let table = run(&alternating_chain(n));
+    assert_eq!(column(&table, &format!("X{}", n - 1)), vec![1.0; 3]);
+    assert_eq!(column(&table, &format!("X{}", n - 2)), vec![2.0; 3]);
 }
