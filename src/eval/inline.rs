@@ -36,7 +36,8 @@ pub(super) struct Programs<'a> {
 }
 
 /// Folds every auxiliary whose one reader, in the step ops, rates and commits together,
-/// is an equation that has it at the head of its sum.
+/// is an equation that has it at the head of its sum (see `fold_head`), where it adds its
+/// terms to that sum without nesting (`is_flat`).
 pub(super) fn inline(nodes: &mut Vec<Node>, programs: Programs) -> Inlined {
     let readers = readers(nodes, &programs);
     // The equation of each auxiliary computed so far, itself with what it folded.

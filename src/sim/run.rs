@@ -422,7 +422,8 @@ impl<'p> Simulation<'p> {
                 }
             }
         }
-        // Only a value no op of this program wrote (a level between two stages).
+        // The scan saw a slot in the span that the loop leaves alone (a folded auxiliary's
+        // value from an earlier step), and the loop above has rewritten it.
         Ok(())
     }
 
