@@ -2,7 +2,7 @@
 //! that the step loop makes one call for the two; and groups the once-per-step states, each
 //! group costing the loop a change of kind.
 
-use super::lower::visit;
+use super::lower::each_slot;
 use super::{Arg, Commit, Node, Op, OpKind, Slot};
 use std::collections::BTreeSet;
 
@@ -110,11 +110,10 @@ fn stage(
         }
         let op = runs(op);
         for a in op.kind.args() {
-            visit(nodes, a, &mut |x| {
-                if let Some(r) = x.as_slot().and_then(|s| read.get_mut(s as usize)) {
+            each_slot(nodes, a, |s| {
+                if let Some(r) = read.get_mut(s) {
                     *r = true;
                 }
-                true
             });
         }
         kept.push(op);
@@ -136,13 +135,12 @@ fn grouped(nodes: &[Node], ops: Vec<Op>, slots: usize) -> Vec<Op> {
     let mut edges = Vec::new();
     for (i, op) in ops.iter().enumerate() {
         for a in op.kind.args() {
-            visit(nodes, a, &mut |x| {
-                if let Some(&Some(j)) = x.as_slot().and_then(|s| writer.get(s as usize))
+            each_slot(nodes, a, |s| {
+                if let Some(&Some(j)) = writer.get(s)
                     && j != i
                 {
                     edges.push((i.min(j), i.max(j)));
                 }
-                true
             });
         }
     }
@@ -187,11 +185,10 @@ fn readers(nodes: &[Node], programs: &Programs) -> Vec<u32> {
     let ops = programs.step.iter().flat_map(|op| op.kind.args());
     let commits = programs.commits.iter().map(Commit::arg);
     for a in ops.chain(programs.rates.iter().copied()).chain(commits) {
-        visit(nodes, a, &mut |x| {
-            if let Some(n) = x.as_slot().and_then(|s| readers.get_mut(s as usize)) {
+        each_slot(nodes, a, |s| {
+            if let Some(n) = readers.get_mut(s) {
                 *n = n.saturating_add(1);
             }
-            true
         });
     }
     readers

@@ -191,9 +191,19 @@ impl Lowered {
     }
 }
 
+/// Calls `f` with every slot the expression `a` reads, once per read.
+pub(super) fn each_slot(nodes: &[Node], a: Arg, mut f: impl FnMut(usize)) {
+    visit(nodes, a, &mut |x| {
+        if let Some(s) = x.as_slot() {
+            f(s as usize);
+        }
+        true
+    });
+}
+
 /// Calls `f` on every operand in the expression `a`, `a` included, while it returns true;
 /// false if it stopped. Walked without recursion: sums can be 100,000s of terms deep.
-pub(super) fn visit(nodes: &[Node], a: Arg, f: &mut impl FnMut(Arg) -> bool) -> bool {
+fn visit(nodes: &[Node], a: Arg, f: &mut impl FnMut(Arg) -> bool) -> bool {
     let mut pending = vec![a];
     while let Some(a) = pending.pop() {
         if !f(a) {
@@ -223,11 +233,10 @@ fn split_outputs(
     let mut read = vec![false; layout.len];
     // Literal slots lie past the layout; they are never an op's target.
     let mark = |a: Arg, read: &mut Vec<bool>| {
-        visit(nodes, a, &mut |x| {
-            if let Some(s) = x.as_slot().filter(|&s| (s as usize) < read.len()) {
-                read[s as usize] = true;
+        each_slot(nodes, a, |s| {
+            if let Some(r) = read.get_mut(s) {
+                *r = true;
             }
-            true
         });
     };
     for &(rate, _) in rates {
