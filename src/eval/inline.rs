@@ -1,6 +1,6 @@
-//! Folds an auxiliary that one equation alone reads into the head of that equation's sum, so
-//! that the step loop makes one call for the two; and groups the once-per-step states, each
-//! group costing the loop a change of kind.
+//! Folds an auxiliary that one equation alone reads into the head of that equation's sum, or
+//! that one rate alone reads into the rate, so that the step loop makes one call for the two
+//! or none; and groups the once-per-step states, each group costing the loop a change of kind.
 
 use super::lower::each_slot;
 use super::{Arg, Commit, Node, Op, OpKind, Slot};
@@ -13,15 +13,33 @@ use std::collections::BTreeSet;
 /// the output, at the steps whose values are seen. It sits where a non-finite value cannot
 /// vanish (the head of a sum, the sum a slot multiplies, or the whole equation), so its
 /// reader is not finite whenever it is not, and the step still stops. The step loop then
-/// recomputes the unfolded program to name the first value that failed.
+/// recomputes the unfolded program to name the first value that failed. One folded into a
+/// rate makes that rate, and so its level, not finite; the failed rate is then named by the
+/// first of `into_rates` that is not finite, computed again.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Inlined {
     pub step: Vec<Op>,
     pub stage: Vec<Op>,
     /// The folded auxiliaries, in order, then the output ops (which may read them).
     pub output: Vec<Op>,
-    /// The ops of `step` that were folded into another, in order.
+    /// The ops of `step` that were folded into another or into a rate, in order.
     pub folded: Vec<Op>,
+    /// Those of `folded` that went into a rate, in order: a rate that is not finite is
+    /// named by the first of them that is not.
+    pub into_rates: Vec<Op>,
+    /// The rates as the step loop computes them: a level's rate that was an auxiliary read by
+    /// nothing else is that auxiliary's equation, when it is a product of two slots or a copy
+    /// that reads no level (see `fold_rates`).
+    pub rates: Vec<Arg>,
+}
+
+/// Where a folded auxiliary is computed at each step.
+#[derive(Clone, Copy)]
+enum Into {
+    /// In the equation of the auxiliary in this slot.
+    Aux(usize),
+    /// In a level's rate, which every stage computes.
+    Rate,
 }
 
 /// What the step program is made of, before folding.
@@ -31,6 +49,8 @@ pub(super) struct Programs<'a> {
     pub output: &'a [Op],
     pub rates: &'a [Arg],
     pub commits: &'a [Commit],
+    /// The level slots.
+    pub levels: std::ops::Range<usize>,
     /// Slots at and past this are literals, which no op writes.
     pub slots: usize,
 }
@@ -43,7 +63,7 @@ pub(super) fn inline(nodes: &mut Vec<Node>, programs: Programs) -> Inlined {
     // The equation of each auxiliary computed so far, itself with what it folded.
     let mut equation: Vec<Option<Arg>> = vec![None; programs.slots];
     // The slot of the equation each folded auxiliary went into.
-    let mut folded_into: Vec<Option<usize>> = vec![None; programs.slots];
+    let mut folded_into: Vec<Option<Into>> = vec![None; programs.slots];
     for op in programs.step {
         let OpKind::Eval(a) = op.kind else { continue };
         // Literal slots lie past both vectors.
@@ -53,13 +73,14 @@ pub(super) fn inline(nodes: &mut Vec<Node>, programs: Programs) -> Inlined {
         };
         let a = match fold_head(nodes, a, single) {
             Some((x, with)) => {
-                folded_into[x as usize] = Some(op.target as usize);
+                folded_into[x as usize] = Some(Into::Aux(op.target as usize));
                 with
             }
             None => a,
         };
         equation[op.target as usize] = Some(a);
     }
+    let rates = fold_rates(nodes, &programs, &readers, &equation, &mut folded_into);
     let runs = |op: &Op| match op.kind {
         OpKind::Eval(a) => Op {
             kind: OpKind::Eval(equation[op.target as usize].unwrap_or(a)),
@@ -73,6 +94,22 @@ pub(super) fn inline(nodes: &mut Vec<Node>, programs: Programs) -> Inlined {
         .filter(|op| folded_into[op.target as usize].is_some())
         .copied()
         .collect();
+    // An auxiliary copied into one that a rate took in goes into the rate too. Readers come
+    // after what they read, so walking back decides every reader first.
+    let mut into_rate = vec![false; programs.slots];
+    for op in folded.iter().rev() {
+        let s = op.target as usize;
+        into_rate[s] = match folded_into[s] {
+            Some(Into::Aux(reader)) => into_rate[reader],
+            Some(Into::Rate) => true,
+            None => false,
+        };
+    }
+    let into_rates = folded
+        .iter()
+        .filter(|op| into_rate[op.target as usize])
+        .copied()
+        .collect();
     let step = programs
         .step
         .iter()
@@ -83,6 +120,8 @@ pub(super) fn inline(nodes: &mut Vec<Node>, programs: Programs) -> Inlined {
         stage: stage(nodes, programs.stage, &folded_into, runs, programs.slots),
         output: folded.iter().chain(programs.output).copied().collect(),
         folded,
+        into_rates,
+        rates,
     }
 }
 
@@ -93,7 +132,7 @@ pub(super) fn inline(nodes: &mut Vec<Node>, programs: Programs) -> Inlined {
 fn stage(
     nodes: &[Node],
     ops: &[Op],
-    folded_into: &[Option<usize>],
+    folded_into: &[Option<Into>],
     runs: impl Fn(&Op) -> Op,
     slots: usize,
 ) -> Vec<Op> {
@@ -105,7 +144,12 @@ fn stage(
     for op in ops.iter().rev() {
         let target = op.target as usize;
         covered[target] = true;
-        if folded_into[target].is_some_and(|reader| covered[reader]) && !read[target] {
+        let absorbed = match folded_into[target] {
+            Some(Into::Aux(reader)) => covered[reader],
+            Some(Into::Rate) => true,
+            None => false,
+        };
+        if absorbed && !read[target] {
             continue;
         }
         let op = runs(op);
@@ -176,6 +220,46 @@ fn grouped(nodes: &[Node], ops: Vec<Op>, slots: usize) -> Vec<Op> {
         }
     }
     order
+}
+
+/// The rates with each auxiliary that only a rate reads folded in, when every rate is a slot
+/// (so that the step loop computes all of them in place, `SlotRates`) and the folded
+/// equation is a product of two slots or a slot, reading no level (so that Euler still
+/// updates the levels in place). The rate computes the same product the auxiliary did.
+fn fold_rates(
+    nodes: &[Node],
+    programs: &Programs,
+    readers: &[u32],
+    equation: &[Option<Arg>],
+    folded_into: &mut [Option<Into>],
+) -> Vec<Arg> {
+    if programs.rates.iter().any(|rate| rate.as_slot().is_none()) {
+        return programs.rates.to_vec();
+    }
+    let simple = |a: Arg| {
+        let (x, y) = match a.is_node().then(|| nodes[a.index()]) {
+            None => (a, a),
+            Some(Node::Mul(x, y)) => (x, y),
+            Some(_) => return false,
+        };
+        let not_level = |s: Arg| {
+            s.as_slot()
+                .is_some_and(|s| !programs.levels.contains(&(s as usize)))
+        };
+        not_level(x) && not_level(y)
+    };
+    let mut rates = programs.rates.to_vec();
+    for rate in &mut rates {
+        let Some(s) = rate.as_slot().map(|s| s as usize) else {
+            continue;
+        };
+        let only = (readers.get(s) == Some(&1)).then(|| equation[s]).flatten();
+        if let Some(a) = only.filter(|&a| simple(a)) {
+            folded_into[s] = Some(Into::Rate);
+            *rate = a;
+        }
+    }
+    rates
 }
 
 /// How many times each slot is read by the step ops (hidden states included), the rates

@@ -160,6 +160,7 @@ pub fn lower(
             output: &output_ops,
             rates: &rate_args,
             commits: &commit_ops,
+            levels: layout.first_level..layout.first_level + layout.level_count,
             slots: layout.len,
         },
     );

@@ -22,7 +22,7 @@ impl Memory<'_> {
         let (n, starting) = match phase {
             Phase::Init => (0, false),
             Phase::StepStart(n) => (n, true),
-            Phase::Stage | Phase::Frozen => unreachable!("hidden states are held in this phase"),
+            Phase::Stage => unreachable!("hidden states are held in this phase"),
         };
         match kind {
             CompiledKind::Eval(code) => code.eval(values),

@@ -1,8 +1,8 @@
 //! The explicit integration methods, Euler, Heun (RK2) and classic RK4, over the level slots.
 
-use super::run::{Ops, Phase, Quantity, RunError, Simulation, all_finite};
-use crate::eval::Lowered;
+use super::run::{Ops, Phase, Quantity, RunError, Simulation, all_finite, eval_each};
 use crate::eval::slots::Reach;
+use crate::eval::{Lowered, Node};
 use crate::model::Method;
 
 /// Scratch vectors for the stages, allocated once per run.
@@ -134,6 +134,10 @@ impl Simulation<'_> {
         if finite {
             return Ok(());
         }
+        // A rate that an auxiliary was folded into fails as that auxiliary, which reads no
+        // level: it has the values it had when the step or stage computed the others.
+        eval_each(&self.program.into_rates, &mut self.values).map_err(|e| self.failed(e))?;
+        let k = &self.stages.k[into];
         match k.iter().position(|r| !r.is_finite()) {
             Some(i) => {
                 let rate = k[i];
@@ -185,44 +189,80 @@ impl Simulation<'_> {
     }
 }
 
-/// The rates of a model whose every rate is a single slot, as (level, rate) slot pairs: Euler
-/// then costs two loads, a multiply-add and a store per level.
+/// The rates of a model whose every rate is a slot or a product of two (`eval::inline` folds
+/// a product that only the rate reads into it): Euler then costs a few loads, a multiply-add
+/// and a store per level, with no call.
 pub(super) struct SlotRates {
-    pairs: Vec<(usize, usize)>,
+    /// (level, rate) for a rate that is a slot.
+    copies: Vec<(usize, usize)>,
+    /// (level, x, y) for a rate `x*y`.
+    products: Vec<(usize, usize, usize)>,
+    first_level: usize,
     reach: Reach,
 }
 
 impl SlotRates {
     pub(super) fn new(lowered: &Lowered) -> Option<SlotRates> {
-        let first = lowered.layout.first_level;
-        let pairs: Vec<(usize, usize)> = (lowered.rates.iter().enumerate())
-            .map(|(i, &(rate, _))| Some((first + i, rate.as_slot()? as usize)))
-            .collect::<Option<_>>()?;
-        let reach = Reach::of(pairs.iter().flat_map(|&(level, rate)| [level, rate]));
-        Some(SlotRates { pairs, reach })
+        let first_level = lowered.layout.first_level;
+        let (mut copies, mut products) = (Vec::new(), Vec::new());
+        for (i, &rate) in lowered.inlined.rates.iter().enumerate() {
+            let level = first_level + i;
+            match rate.as_slot() {
+                Some(r) => copies.push((level, r as usize)),
+                None => match lowered.nodes[rate.index()] {
+                    Node::Mul(x, y) => {
+                        products.push((level, x.as_slot()? as usize, y.as_slot()? as usize))
+                    }
+                    _ => return None,
+                },
+            }
+        }
+        let copied = copies.iter().flat_map(|&(level, r)| [level, r]);
+        let multiplied = products.iter().flat_map(|&(level, x, y)| [level, x, y]);
+        Some(SlotRates {
+            reach: Reach::of(copied.chain(multiplied)),
+            copies,
+            products,
+            first_level,
+        })
     }
 
     /// The rates, in level order, into `out`; whether all are finite (as in `all_finite`).
     pub(super) fn gather(&self, values: &[f64], out: &mut [f64]) -> bool {
         let values = self.reach.check(values);
         let mut check = 0.0;
-        for (out, &(_, rate)) in out.iter_mut().zip(&self.pairs) {
+        for &(level, rate) in &self.copies {
             // SAFETY: the rate slot is below `self.reach`, which `values` was checked against.
-            *out = unsafe { values.load(rate) };
-            check += *out * 0.0;
+            let rate = unsafe { values.load(rate) };
+            out[level - self.first_level] = rate;
+            check += rate * 0.0;
+        }
+        for &(level, x, y) in &self.products {
+            // SAFETY: as above.
+            let rate = unsafe { values.load(x) * values.load(y) };
+            out[level - self.first_level] = rate;
+            check += rate * 0.0;
         }
         check == 0.0
     }
 
-    /// `level += dt * rate` for each pair in order (in place: the caller knows that no rate is
-    /// a level); whether every new level is finite (as in `all_finite`, summed on the way).
+    /// `level += dt * rate` for each level (in place: the caller knows that no rate reads a
+    /// level); whether every new level is finite (as in `all_finite`, summed on the way).
     pub(super) fn euler(&self, values: &mut [f64], dt: f64) -> bool {
         let mut values = self.reach.check_mut(values);
         let mut check = 0.0;
-        for &(level, rate) in &self.pairs {
-            // SAFETY: both slots are below `self.reach`, which `values` was checked against.
+        // SAFETY (both loops): every slot is below `self.reach`, which `values` was checked
+        // against.
+        for &(level, rate) in &self.copies {
             unsafe {
                 let next = values.load(level) + dt * values.load(rate);
+                values.store(level, next);
+                check += next * 0.0;
+            }
+        }
+        for &(level, x, y) in &self.products {
+            unsafe {
+                let next = values.load(level) + dt * (values.load(x) * values.load(y));
                 values.store(level, next);
                 check += next * 0.0;
             }

@@ -1,7 +1,7 @@
 //! The levels' rates as a function of the levels at a frozen time: what linear analysis
 //! differentiates.
 
-use super::run::{Ops, Phase, Quantity, RunError, Simulation};
+use super::run::{Quantity, RunError, Simulation, eval_each};
 use crate::eval::TIME_SLOT;
 use crate::eval::compile::CompiledKind;
 use crate::model::VarId;
@@ -271,7 +271,8 @@ impl Simulation<'_> {
         for (&(slot, _), &v) in derivatives.iter().zip(values) {
             self.values[slot] = v;
         }
-        self.run_ops(Ops::Step, Phase::Frozen)?;
+        // Every auxiliary, folded ones included, with the hidden states held as they are.
+        eval_each(&self.program.step.ops, &mut self.values).map_err(|e| self.failed(e))?;
         self.evaluations += 1;
         for (rate, (code, var)) in out.iter_mut().zip(&self.program.rates) {
             *rate = code.eval(&self.values);

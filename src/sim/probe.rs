@@ -52,7 +52,10 @@ impl Simulation<'_> {
 
     /// Each auxiliary's equation and each level's rate.
     pub fn equations(&self) -> Vec<Equation<'_>> {
-        let ops = self.program.step.ops.iter().chain(&self.program.output.ops);
+        // The output program starts with the step's folded auxiliaries, which the step
+        // program already lists.
+        let outputs = &self.program.output.ops[self.lowered.inlined.folded.len()..];
+        let ops = self.program.step.ops.iter().chain(outputs);
         let auxes = ops.filter_map(|op| match &op.kind {
             CompiledKind::Eval(code) => Some(Equation { var: op.var, code }),
             _ => None,

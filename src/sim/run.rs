@@ -89,8 +89,6 @@ pub(super) enum Phase {
     StepStart(u64),
     /// A later integrator stage: once-per-step states keep their values.
     Stage,
-    /// Linear analysis: every auxiliary recomputed, hidden states held as they are.
-    Frozen,
 }
 
 /// A lowered program compiled for running.
@@ -106,8 +104,10 @@ pub(super) struct Program {
     /// Whether every rate reads only slots that are not levels, so that Euler can update the
     /// levels in place.
     pub(super) rates_read_no_level: bool,
-    /// The rates when each is one slot (flows written `dt*AUX`).
+    /// The rates when each is one slot (flows written `dt*AUX`) or a product folded in.
     pub(super) slot_rates: Option<SlotRates>,
+    /// The auxiliaries folded into the rates, in order: what names a rate that failed.
+    pub(super) into_rates: Vec<CompiledOp>,
     /// The slot vector before the run: the lowered slots, then the scratch slots of sums.
     initial: Vec<f64>,
 }
@@ -127,7 +127,9 @@ impl Program {
         Program {
             init: block(&lowered.init_ops, &lowered.init_ops),
             step: block(&inlined.step, &lowered.step_ops),
-            output: block(&inlined.output, &lowered.output_ops),
+            // The auxiliaries folded into the rates are computed first at a step with the
+            // output, so the output names them when they fail.
+            output: block(&inlined.output, &inlined.output),
             stage: block(&inlined.stage, &lowered.stage_ops),
             commits: lowered
                 .commit_ops
@@ -141,11 +143,16 @@ impl Program {
                 .collect(),
             first_level: lowered.layout.first_level,
             level_count: lowered.layout.level_count,
-            rates_read_no_level: !lowered
+            rates_read_no_level: !inlined
                 .rates
                 .iter()
-                .any(|&(rate, _)| lowered.reads_any(rate, &levels)),
+                .any(|&rate| lowered.reads_any(rate, &levels)),
             slot_rates: SlotRates::new(lowered),
+            into_rates: inlined
+                .into_rates
+                .iter()
+                .map(|op| compile_op(&tree, op))
+                .collect(),
             initial: [&lowered.initial[..], scratch.values()].concat(),
         }
     }
@@ -395,7 +402,6 @@ impl<'p> Simulation<'p> {
         for segment in &block.segments {
             match segment {
                 Segment::Evals(evals) => evals.run(&mut self.values),
-                Segment::Hidden(_) if matches!(phase, Phase::Frozen) => {}
                 // A hidden state is checked where it is used: it may sit in an IF branch
                 // that is not taken (IF(X > 0, DERIVN(LN(X), 1), 0)).
                 Segment::Hidden(ops) => {
@@ -412,19 +418,15 @@ impl<'p> Simulation<'p> {
         }
         // The loop may not have written an auxiliary it folded into its reader, so the
         // auxiliaries are computed again, each on its own and in order: they are pure, so
-        // they take the values the loop made, and the first that is not finite failed.
-        for op in &block.ops {
-            if let CompiledKind::Eval(code) = &op.kind {
-                let value = code.eval(&self.values);
-                self.values[op.target] = value;
-                if !value.is_finite() {
-                    return Err(self.not_finite(op.var, Quantity::Value, value));
-                }
-            }
-        }
-        // The scan saw a slot in the span that the loop leaves alone (a folded auxiliary's
-        // value from an earlier step), and the loop above has rewritten it.
-        Ok(())
+        // they take the values the loop made, and the first that is not finite failed. If
+        // none is, the scan saw a slot in the span that the loop leaves alone (a folded
+        // auxiliary's value from an earlier step), which this has rewritten.
+        eval_each(&block.ops, &mut self.values).map_err(|e| self.failed(e))
+    }
+
+    /// The error for an auxiliary `eval_each` found not finite.
+    pub(super) fn failed(&self, (var, value): (VarId, f64)) -> RunError {
+        self.not_finite(var, Quantity::Value, value)
     }
 
     pub(super) fn not_finite(&self, var: VarId, what: Quantity, value: f64) -> RunError {
@@ -435,6 +437,21 @@ impl<'p> Simulation<'p> {
             value,
         }
     }
+}
+
+/// Computes the auxiliaries among `ops` in order, each on its own: the first that is not
+/// finite, with its value, stops it.
+pub(super) fn eval_each(ops: &[CompiledOp], values: &mut [f64]) -> Result<(), (VarId, f64)> {
+    for op in ops {
+        if let CompiledKind::Eval(code) = &op.kind {
+            let value = code.eval(values);
+            values[op.target] = value;
+            if !value.is_finite() {
+                return Err((op.var, value));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Whether no value is NaN or infinite. `x * 0` is ±0 for every finite `x` and NaN for the

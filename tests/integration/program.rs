@@ -1,8 +1,8 @@
 //! What the step program computes when: auxiliaries only the output reads, and only when they
 //! cannot fail, wait for the steps whose values are seen; auxiliaries that one equation reads
-//! at the head of its sum are folded into it.
+//! at the head of its sum are folded into it, and those only a rate reads into the rate.
 
-use super::support::{column, run, session, with_method};
+use super::support::{column, run, session, stockflow, with_method};
 use stockflow::eval::lower::{Fixed, Lowered, lower};
 use stockflow::model::Method;
 
@@ -144,4 +144,82 @@ fn folding_a_long_chain_of_auxiliaries_nests_nothing() {
     let table = run(&alternating_chain(n));
     assert_eq!(column(&table, &format!("X{}", n - 1)), vec![1.0; 3]);
     assert_eq!(column(&table, &format!("X{}", n - 2)), vec![2.0; 3]);
+}
+
+const RATES: &str = "settings start = 0, stop = 1, dt = 0.1, save_every = 0.5
+const K = 3
+init A = 1
+flow A = +dt*RA
+init B = 1
+flow B = +dt*RB
+init C = 1
+flow C = +dt*RC
+init D = 1
+flow D = +dt*RD
+init E = 1
+flow E = +dt*X
+aux X = 2 - E
+aux Y = X + 1
+aux RA = K*X
+aux Q = Y*X
+aux RB = Q
+aux RC = K*C
+aux RD = K*Y
+aux Z = RD + 1
+";
+
+#[test]
+fn an_auxiliary_only_a_rate_reads_is_folded_into_the_rate() {
+    let (lowered, names) = lowered(RATES);
+    // RA and Q are products of auxiliaries, and RB copies Q; RC reads its level, which
+    // Euler's update in place rules out; Z reads RD, so RD is also read by an equation.
+    assert_eq!(names(&lowered.inlined.into_rates), ["RA", "Q", "RB"]);
+    assert_eq!(names(&lowered.inlined.folded), ["RA", "Q", "RB"]);
+    assert_eq!(names(&lowered.inlined.step), ["X", "Y", "RC", "RD", "Z"]);
+    let rates = &lowered.inlined.rates;
+    assert!(rates[0].as_slot().is_none() && rates[1].as_slot().is_none());
+    assert!(rates[2..].iter().all(|rate| rate.as_slot().is_some()));
+}
+
+#[test]
+fn no_auxiliary_is_folded_into_the_rates_unless_all_are_slots() {
+    let text = RATES.replace("flow E = +dt*X", "flow E = +dt*(X + 1)");
+    let (lowered, names) = lowered(&text);
+    // Q is still copied into RB.
+    assert!(lowered.inlined.into_rates.is_empty());
+    assert_eq!(names(&lowered.inlined.folded), ["Q"]);
+    assert_eq!(
+        names(&lowered.inlined.step),
+        ["X", "Y", "RA", "RB", "RC", "RD", "Z"]
+    );
+}
+
+#[test]
+fn auxiliaries_folded_into_rates_have_their_values_and_move_their_levels() {
+    for method in [Method::Euler, Method::Rk4, Method::Rk45, Method::Ros2] {
+        let table = super::support::run_with(RATES, &with_method(method));
+        let x = column(&table, "X");
+        let times = |k: f64| x.iter().map(|&x| k * x).collect::<Vec<f64>>();
+        assert_eq!(column(&table, "RA"), times(3.0));
+        let q: Vec<f64> = x.iter().map(|&x| (x + 1.0) * x).collect();
+        assert_eq!(column(&table, "Q"), q);
+        assert_eq!(column(&table, "RB"), q);
+        assert_eq!(x.len(), 3, "{method:?}");
+    }
+    // Under Euler each level moves by dt times the rate of the row before.
+    let table = run(&RATES.replace("save_every = 0.5", "save_every = 0.1"));
+    let (a, ra) = (column(&table, "A"), column(&table, "RA"));
+    for n in 1..a.len() {
+        assert_eq!(a[n], a[n - 1] + 0.1 * ra[n - 1]);
+    }
+}
+
+#[test]
+fn a_rate_that_fails_at_a_saved_row_fails_before_the_row_is_written() {
+    let out = stockflow(&["run", "tests/errors/run/rate_aux_fails_at_a_saved_row.lst"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(
+        String::from_utf8(out.stdout).unwrap(),
+        "time,L,M,X,RATE\n0.0,1.0,0.0,0.0,0.0\n"
+    );
 }
