@@ -165,9 +165,6 @@ pub(super) struct Block {
     pub(super) ops: Vec<CompiledOp>,
     /// What the loop runs, with auxiliaries folded into their readers (`eval::inline`).
     segments: Vec<Segment>,
-    /// The slots from the first to the last that the loop's auxiliaries write: only their
-    /// values can make the block fail, so only they are scanned.
-    written: std::ops::Range<usize>,
 }
 
 enum Segment {
@@ -188,13 +185,44 @@ impl Evals {
         Evals { equations, targets }
     }
 
-    fn run(&self, values: &mut [f64]) {
+    /// Computes the equations in order; a `Flaws` of what they computed.
+    fn run(&self, values: &mut [f64]) -> Flaws {
         let mut values = self.targets.check_mut(values);
+        let mut flaws = Flaws::NONE;
         for (target, equation) in &self.equations {
             let value = equation(values.all());
+            flaws.note(value);
             // SAFETY: every target is below `self.targets`, which `values` was checked against.
             unsafe { values.store(*target, value) }
         }
+        flaws
+    }
+}
+
+/// Whether any of the values noted was NaN or infinite, kept in an integer register: the
+/// equations' calls would have to save and restore a floating-point one around each call.
+/// Besides the auxiliaries, it notes the terms that sums compute apart (in scratch slots);
+/// one of those that is not finite makes its sum not finite, but for a STEP's height before
+/// the step, which the caller's recomputation then finds harmless.
+#[derive(Clone, Copy)]
+struct Flaws(u64);
+
+impl Flaws {
+    const NONE: Flaws = Flaws(0);
+
+    /// Keeps the largest magnitude's bits shifted past the sign: NaN and the infinities,
+    /// whose exponent is all ones, are the largest.
+    #[inline(always)]
+    fn note(&mut self, value: f64) {
+        self.0 = self.0.max(value.to_bits() << 1);
+    }
+
+    fn join(self, other: Flaws) -> Flaws {
+        Flaws(self.0.max(other.0))
+    }
+
+    fn any(self) -> bool {
+        self.0 >= f64::INFINITY.to_bits() << 1
     }
 }
 
@@ -216,15 +244,9 @@ impl Block {
             }
             segments.push(Segment::Evals(Evals::new(equations)));
         }
-        let targets = runs.iter().filter(|op| !op.kind.once_per_step());
-        let (first, last) = targets.fold((usize::MAX, 0), |(first, last), op| {
-            let t = op.target as usize;
-            (first.min(t), last.max(t + 1))
-        });
         Block {
             ops: defines.iter().map(|op| compile_op(tree, op)).collect(),
             segments,
-            written: first.min(last)..last,
         }
     }
 }
@@ -399,9 +421,10 @@ impl<'p> Simulation<'p> {
             dt: self.grid.dt,
             seed: self.seed,
         };
+        let mut flaws = Flaws::NONE;
         for segment in &block.segments {
             match segment {
-                Segment::Evals(evals) => evals.run(&mut self.values),
+                Segment::Evals(evals) => flaws = flaws.join(evals.run(&mut self.values)),
                 // A hidden state is checked where it is used: it may sit in an IF branch
                 // that is not taken (IF(X > 0, DERIVN(LN(X), 1), 0)).
                 Segment::Hidden(ops) => {
@@ -411,16 +434,14 @@ impl<'p> Simulation<'p> {
                 }
             }
         }
-        // Checked once for the whole program rather than per op, by a branch-free scan of
-        // what it wrote (measured faster than checking each value as it is made).
-        if all_finite(&self.values[block.written.clone()]) {
+        // Checked once for the whole program rather than with a branch per op.
+        if !flaws.any() {
             return Ok(());
         }
-        // The loop may not have written an auxiliary it folded into its reader, so the
+        // The loop did not write the auxiliaries it folded into their readers, so the
         // auxiliaries are computed again, each on its own and in order: they are pure, so
         // they take the values the loop made, and the first that is not finite failed. If
-        // none is, the scan saw a slot in the span that the loop leaves alone (a folded
-        // auxiliary's value from an earlier step), which this has rewritten.
+        // none is, what the loop saw was a STEP's height before the step.
         eval_each(&block.ops, &mut self.values).map_err(|e| self.failed(e))
     }
 
@@ -474,7 +495,35 @@ pub(super) fn all_finite(values: &[f64]) -> bool {
 
 #[cfg(test)]
 mod tests {
-    use super::all_finite;
+    use super::{Flaws, all_finite};
+
+    #[test]
+    fn flaws_are_exactly_the_values_that_are_not_finite() {
+        let finite = [
+            0.0,
+            -0.0,
+            f64::MAX,
+            f64::MIN,
+            5e-324,
+            -5e-324,
+            1.0,
+            -1.5e300,
+        ];
+        let mut flaws = Flaws::NONE;
+        for x in finite {
+            flaws.note(x);
+        }
+        assert!(!flaws.any());
+        let bad = [f64::INFINITY, f64::NEG_INFINITY, f64::NAN, -f64::NAN];
+        for x in bad {
+            let mut one = flaws;
+            one.note(x);
+            assert!(one.any(), "{x}");
+            assert!(Flaws::NONE.join(one).any() && one.join(flaws).any());
+            one.note(1.0);
+            assert!(one.any());
+        }
+    }
 
     #[test]
     fn all_finite_finds_any_non_finite_value_at_any_place() {

@@ -223,3 +223,15 @@ fn a_rate_that_fails_at_a_saved_row_fails_before_the_row_is_written() {
         "time,L,M,X,RATE\n0.0,1.0,0.0,0.0,0.0\n"
     );
 }
+
+#[test]
+fn a_step_whose_height_is_not_finite_before_it_steps_stops_nothing() {
+    // The sum of three terms computes the height 1/(TIME - 0.3) apart; it is infinite at 0.3,
+    // where the step is still 0, so the sum is finite and the run goes on.
+    let table = run("settings stop = 1, dt = 0.1, save_every = 0.1
+init L = 1
+flow L = +dt*R
+aux R = STEP(1/(TIME - 0.3), 10) + L*0 + L*0
+");
+    assert_eq!(column(&table, "R"), vec![0.0; 11]);
+}
