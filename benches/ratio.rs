@@ -30,7 +30,7 @@ fn main() {
     let repeats: usize = std::env::var("STOCKFLOW_BENCH_REPEATS")
         .ok()
         .and_then(|r| r.parse().ok())
-        .unwrap_or(3);
+        .unwrap_or(5);
     // Memory first: a child's peak RSS counts the harness's own memory at the moment it was
     // spawned (Linux carries the pre-exec high-water mark), so measure while that is small.
     memory();
@@ -136,46 +136,95 @@ fn handwritten(coding: Coding, stop: f64) -> Command {
     c
 }
 
-fn best_of(repeats: usize, mut command: impl FnMut() -> Command) -> Measured {
-    (0..repeats)
-        .map(|_| measure(&mut command(), true))
-        .min_by_key(|m| m.wall)
-        .unwrap()
+/// One program's runs in `interleaved`: the wall time of each round and the first output.
+struct Runs {
+    walls: Vec<Duration>,
+    stdout: Vec<u8>,
+}
+
+impl Runs {
+    fn best(&self) -> f64 {
+        self.walls.iter().min().unwrap().as_secs_f64()
+    }
+
+    /// The median over the rounds of this program's time over `base`'s in the same round.
+    fn median_ratio(&self, base: &Runs) -> f64 {
+        let mut ratios: Vec<f64> = (self.walls.iter().zip(&base.walls))
+            .map(|(a, b)| a.as_secs_f64() / b.as_secs_f64())
+            .collect();
+        ratios.sort_by(f64::total_cmp);
+        ratios[ratios.len() / 2]
+    }
+}
+
+/// Every program once per round, `repeats` rounds: the machine's speed moves during a run of
+/// the harness (by up to 2× here), and taking each program's runs in turn lets every program
+/// see the same states, where timing one program's runs and then the next's did not.
+fn interleaved(repeats: usize, programs: &[&dyn Fn() -> Command]) -> Vec<Runs> {
+    let mut runs: Vec<Runs> = programs
+        .iter()
+        .map(|_| Runs {
+            walls: Vec::new(),
+            stdout: Vec::new(),
+        })
+        .collect();
+    for round in 0..repeats {
+        for (runs, program) in runs.iter_mut().zip(programs) {
+            let measured = measure(&mut program(), true);
+            runs.walls.push(measured.wall);
+            if round == 0 {
+                runs.stdout = measured.stdout;
+            }
+        }
+    }
+    runs
 }
 
 fn speed(repeats: usize) {
     let steps = (STOP / DT) as u64;
     println!(
-        "## Speed: ship autopilot, dt = {DT}, stop = {STOP} ({steps} steps), best of {repeats}\n"
+        "## Speed: ship autopilot, dt = {DT}, stop = {STOP} ({steps} steps), {repeats} rounds, \
+         each program once a round\n"
     );
-    println!("| program | wall s | ns/step | ratio to hand-written |");
-    println!("| --- | ---: | ---: | ---: |");
-    let reference = best_of(repeats, || handwritten(Coding::Fastest, STOP));
-    let as_written = best_of(repeats, || handwritten(Coding::AsWritten, STOP));
-    let euler = best_of(repeats, || stockflow(STOP, "euler"));
-    let rk4 = best_of(repeats, || stockflow(STOP, "rk4"));
-    let base = reference.wall.as_secs_f64();
-    for (name, m) in [
-        ("hand-written Rust (Euler)", &reference),
-        ("hand-written, as written and checked", &as_written),
-        ("stockflow euler", &euler),
-        ("stockflow rk4", &rk4),
+    println!("| program | best wall s | ns/step | ratio of bests | median ratio in a round |");
+    println!("| --- | ---: | ---: | ---: | ---: |");
+    let runs = interleaved(
+        repeats,
+        &[
+            &|| handwritten(Coding::Fastest, STOP),
+            &|| handwritten(Coding::AsWritten, STOP),
+            &|| stockflow(STOP, "euler"),
+            &|| stockflow(STOP, "rk4"),
+        ],
+    );
+    let [reference, as_written, euler, rk4] = &runs[..] else {
+        unreachable!("four programs")
+    };
+    for (name, r) in [
+        ("hand-written Rust (Euler)", reference),
+        ("hand-written, as written and checked", as_written),
+        ("stockflow euler", euler),
+        ("stockflow rk4", rk4),
     ] {
-        let s = m.wall.as_secs_f64();
+        let s = r.best();
         println!(
-            "| {name} | {s:.3} | {:.1} | {:.2} |",
+            "| {name} | {s:.3} | {:.1} | {:.2} | {:.2} |",
             s * 1e9 / steps as f64,
-            s / base
+            s / reference.best(),
+            r.median_ratio(reference)
         );
     }
     println!(
         "\nstockflow euler / hand-written as written and checked (every term evaluated as the \
-         listing writes it, every value checked as stockflow does): {:.2}",
-        euler.wall.as_secs_f64() / as_written.wall.as_secs_f64()
+         listing writes it, every value checked as stockflow does): {:.2} (median ratio in a \
+         round {:.2})",
+        euler.best() / as_written.best(),
+        euler.median_ratio(as_written)
     );
     println!(
-        "\nRK4 / Euler per step: {:.2}",
-        rk4.wall.as_secs_f64() / euler.wall.as_secs_f64()
+        "\nRK4 / Euler per step: {:.2} (median ratio in a round {:.2})",
+        rk4.best() / euler.best(),
+        rk4.median_ratio(euler)
     );
     let worst = agreement(&reference.stdout, &euler.stdout)
         .max(agreement(&as_written.stdout, &euler.stdout));
