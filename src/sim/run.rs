@@ -122,6 +122,10 @@ impl Program {
         };
         let mut scratch = Scratch::new(lowered.initial.len());
         let inlined = &lowered.inlined;
+        let slot_rates = SlotRates::new(lowered);
+        // Without them, the rates would read the slots of auxiliaries the step no longer
+        // computes (folding into the rates needs every rate to be a slot or a product).
+        debug_assert!(slot_rates.is_some() || inlined.into_rates.is_empty());
         let mut block =
             |runs: &[Op], defines: &[Op]| Block::new(&tree, runs, defines, &mut scratch);
         Program {
@@ -147,7 +151,7 @@ impl Program {
                 .rates
                 .iter()
                 .any(|&rate| lowered.reads_any(rate, &levels)),
-            slot_rates: SlotRates::new(lowered),
+            slot_rates,
             into_rates: inlined
                 .into_rates
                 .iter()
