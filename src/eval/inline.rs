@@ -233,9 +233,10 @@ fn fold_rates(
     equation: &[Option<Arg>],
     folded_into: &mut [Option<Into>],
 ) -> Vec<Arg> {
-    if programs.rates.iter().any(|rate| rate.as_slot().is_none()) {
+    let slots: Option<Vec<Slot>> = programs.rates.iter().map(|rate| rate.as_slot()).collect();
+    let Some(slots) = slots else {
         return programs.rates.to_vec();
-    }
+    };
     let simple = |a: Arg| {
         let (x, y) = match a.is_node().then(|| nodes[a.index()]) {
             None => (a, a),
@@ -248,18 +249,17 @@ fn fold_rates(
         };
         not_level(x) && not_level(y)
     };
-    let mut rates = programs.rates.to_vec();
-    for rate in &mut rates {
-        let Some(s) = rate.as_slot().map(|s| s as usize) else {
-            continue;
-        };
+    let mut fold = |s: Slot| {
+        let s = s as usize;
         let only = (readers.get(s) == Some(&1)).then(|| equation[s]).flatten();
-        if let Some(a) = only.filter(|&a| simple(a)) {
-            folded_into[s] = Some(Into::Rate);
-            *rate = a;
-        }
-    }
-    rates
+        let a = only.filter(|&a| simple(a))?;
+        folded_into[s] = Some(Into::Rate);
+        Some(a)
+    };
+    slots
+        .into_iter()
+        .map(|s| fold(s).unwrap_or(Arg::slot(s)))
+        .collect()
 }
 
 /// How many times each slot is read by the step ops (hidden states included), the rates
