@@ -345,12 +345,12 @@ fn sum_term(
     match term.is_node().then(|| tree.nodes[term.index()]) {
         // Factors that a closure fetches without a call stay in one closure for the term.
         Some(Node::Mul(x, y)) if !(fetched(tree, x) && fetched(tree, y)) || both_slots(x, y) => {
-            Term::Product(sign, slot(x), slot(y))
+            Term::Product(SignedProduct(sign, slot(x), slot(y)))
         }
         Some(Node::Step(h, t0)) => Term::Step(sign, slot(h), slot(t0)),
         _ => {
             let x = slot(term);
-            Term::Product(sign, x, scratch.one())
+            Term::Product(SignedProduct(sign, x, scratch.one()))
         }
     }
 }
@@ -373,16 +373,56 @@ fn fetched(tree: &Tree, a: Arg) -> bool {
 #[derive(Clone, Copy)]
 enum Term {
     /// `x*y`.
-    Product(f64, usize, usize),
+    Product(SignedProduct),
     /// STEP(height, t0), evaluated in place: sums of steps are how inputs are written.
     Step(f64, usize, usize),
 }
 
-impl Term {
+/// `sign*x*y` over two slots.
+#[derive(Clone, Copy)]
+struct SignedProduct(f64, usize, usize);
+
+/// A term as a sum closure computes it in place.
+trait SumTerm: Copy + 'static {
+    fn reach(self) -> Reach;
+
+    /// # Safety
+    /// `v` was checked against the term's reach.
+    unsafe fn value(self, v: Checked) -> f64;
+}
+
+impl SumTerm for SignedProduct {
+    fn reach(self) -> Reach {
+        Reach::of([self.1, self.2])
+    }
+
+    #[inline(always)]
+    unsafe fn value(self, v: Checked) -> f64 {
+        let SignedProduct(sign, x, y) = self;
+        // SAFETY: the caller checked `v` against the reach of `x` and `y`.
+        unsafe { sign * (v.load(x) * v.load(y)) }
+    }
+}
+
+impl SumTerm for Term {
     fn reach(self) -> Reach {
         match self {
-            Term::Product(_, x, y) => Reach::of([x, y]),
+            Term::Product(product) => product.reach(),
             Term::Step(_, h, t0) => Reach::of([h, t0]).join(clock()),
+        }
+    }
+
+    #[inline(always)]
+    unsafe fn value(self, v: Checked) -> f64 {
+        // SAFETY: the caller checked `v` against the reach of the term.
+        unsafe {
+            match self {
+                Term::Product(product) => product.value(v),
+                Term::Step(sign, h, t0) => {
+                    let (time, dt) = (v.load(TIME_SLOT as usize), v.load(DT_SLOT as usize));
+                    sign * builtins::step(v.load(h), v.load(t0), time, dt)
+                }
+            }
         }
     }
 }
@@ -393,15 +433,28 @@ fn clock() -> Reach {
 }
 
 /// `v[scale] * Σ sign*v[x]*v[y]`, added left to right from -0 (the identity of `+`, so the
-/// first term keeps its sign even when it is -0). Short sums get a closure per length with
-/// the loop unrolled, so there is no loop-exit branch to predict (measured no slower).
+/// first term keeps its sign even when it is -0). A sum of products alone gets closures
+/// that do not ask each term what it is.
 fn sum(scale: usize, terms: Vec<Term>) -> Closure {
+    let product = |term: &Term| match *term {
+        Term::Product(product) => Some(product),
+        Term::Step(..) => None,
+    };
+    match terms.iter().map(product).collect::<Option<Vec<_>>>() {
+        Some(products) => sum_of(scale, products),
+        None => sum_of(scale, terms),
+    }
+}
+
+/// Short sums get a closure per length with the loop unrolled, so there is no loop-exit
+/// branch to predict (measured no slower).
+fn sum_of<T: SumTerm>(scale: usize, terms: Vec<T>) -> Closure {
     let reach = terms
         .iter()
         .map(|term| term.reach())
         .fold(Reach::of([scale]), Reach::join);
-    fn sized<const N: usize>(reach: Reach, scale: usize, terms: &[Term]) -> Closure {
-        let terms: [Term; N] = std::array::from_fn(|i| terms[i]);
+    fn sized<T: SumTerm, const N: usize>(reach: Reach, scale: usize, terms: &[T]) -> Closure {
+        let terms: [T; N] = std::array::from_fn(|i| terms[i]);
         Box::new(move |v| {
             let v = reach.check(v);
             // SAFETY: `v` was checked against the reach of `scale` and every term.
@@ -409,17 +462,17 @@ fn sum(scale: usize, terms: Vec<Term>) -> Closure {
         })
     }
     match terms.len() {
-        2 => sized::<2>(reach, scale, &terms),
-        3 => sized::<3>(reach, scale, &terms),
-        4 => sized::<4>(reach, scale, &terms),
-        5 => sized::<5>(reach, scale, &terms),
-        6 => sized::<6>(reach, scale, &terms),
-        7 => sized::<7>(reach, scale, &terms),
-        8 => sized::<8>(reach, scale, &terms),
-        9 => sized::<9>(reach, scale, &terms),
-        10 => sized::<10>(reach, scale, &terms),
-        11 => sized::<11>(reach, scale, &terms),
-        12 => sized::<12>(reach, scale, &terms),
+        2 => sized::<T, 2>(reach, scale, &terms),
+        3 => sized::<T, 3>(reach, scale, &terms),
+        4 => sized::<T, 4>(reach, scale, &terms),
+        5 => sized::<T, 5>(reach, scale, &terms),
+        6 => sized::<T, 6>(reach, scale, &terms),
+        7 => sized::<T, 7>(reach, scale, &terms),
+        8 => sized::<T, 8>(reach, scale, &terms),
+        9 => sized::<T, 9>(reach, scale, &terms),
+        10 => sized::<T, 10>(reach, scale, &terms),
+        11 => sized::<T, 11>(reach, scale, &terms),
+        12 => sized::<T, 12>(reach, scale, &terms),
         _ => {
             let terms = terms.into_boxed_slice();
             Box::new(move |v| {
@@ -434,19 +487,11 @@ fn sum(scale: usize, terms: Vec<Term>) -> Closure {
 /// # Safety
 /// `v` was checked against a reach covering every term.
 #[inline(always)]
-unsafe fn add_terms(terms: &[Term], v: Checked) -> f64 {
+unsafe fn add_terms<T: SumTerm>(terms: &[T], v: Checked) -> f64 {
     let mut total = -0.0;
     for &term in terms {
         // SAFETY: the caller checked `v` against the reach of the terms.
-        total += unsafe {
-            match term {
-                Term::Product(sign, x, y) => sign * (v.load(x) * v.load(y)),
-                Term::Step(sign, h, t0) => {
-                    let (time, dt) = (v.load(TIME_SLOT as usize), v.load(DT_SLOT as usize));
-                    sign * builtins::step(v.load(h), v.load(t0), time, dt)
-                }
-            }
-        };
+        total += unsafe { term.value(v) };
     }
     total
 }
