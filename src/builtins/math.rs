@@ -81,15 +81,17 @@ fn events_before(t: f64, first: f64, interval: f64) -> f64 {
 }
 
 /// `x.ceil()` for `x >= 0`, without the call to libm that `ceil` costs on baseline x86-64
-/// (PULSE takes two a step). Below 2^52 the truncation is exact and so is the adjustment;
-/// larger values, infinities and NaN go to `ceil` itself.
+/// (PULSE takes two a step). Below 2^52, adding 2^52 lands where the doubles are the
+/// integers, so the sum rounds `x` to the nearest integer and taking 2^52 away again is
+/// exact; that integer is within 1/2 of `x`, so it is the ceiling or one below it. Larger
+/// values, infinities and NaN go to `ceil` itself.
 fn ceil_of_positive(x: f64) -> f64 {
     const EXACT: f64 = (1u64 << 52) as f64;
     if x.is_nan() || x >= EXACT {
         return x.ceil();
     }
-    let whole = x as i64 as f64;
-    if whole < x { whole + 1.0 } else { whole }
+    let nearest = (x + EXACT) - EXACT;
+    if nearest < x { nearest + 1.0 } else { nearest }
 }
 
 #[cfg(test)]
@@ -106,6 +108,13 @@ mod tests {
                 }
             }
             x *= 1.37;
+        }
+        // Halves, where rounding to the nearest integer has ties to break.
+        for quarter in 0..4096 {
+            let x = f64::from(quarter) * 0.25;
+            for y in [x, x.next_up(), x.next_down().max(0.0)] {
+                assert_eq!(ceil_of_positive(y).to_bits(), y.ceil().to_bits(), "{y}");
+            }
         }
         for y in [
             0.0,
