@@ -11,7 +11,42 @@ use crate::builtins;
 use crate::builtins::graph::Table;
 use crate::model::VarId;
 
-pub type Closure = Box<dyn Fn(&[f64]) -> f64>;
+/// A compiled expression and the reach it was compiled for. Its function loads slots
+/// without checking them: `call` checks the reach first, and code that checked a reach
+/// covering it (a block of equations, an enclosing closure) calls `call_checked`, so that a
+/// vector is checked once however deep the calls go.
+pub struct Closure {
+    reach: Reach,
+    f: Box<dyn Fn(Checked) -> f64>,
+}
+
+impl Closure {
+    /// # Safety
+    /// `f` loads only slots below `reach`.
+    unsafe fn new(reach: Reach, f: impl Fn(Checked) -> f64 + 'static) -> Closure {
+        Closure {
+            reach,
+            f: Box::new(f),
+        }
+    }
+
+    /// One past the highest slot the closure loads.
+    pub fn reach(&self) -> Reach {
+        self.reach
+    }
+
+    #[inline(always)]
+    pub fn call(&self, values: &[f64]) -> f64 {
+        (self.f)(self.reach.check(values))
+    }
+
+    /// # Safety
+    /// `v` was checked against a reach covering `self.reach()`.
+    #[inline(always)]
+    pub unsafe fn call_checked(&self, v: Checked) -> f64 {
+        (self.f)(v)
+    }
+}
 
 /// What closures are compiled from: the node arena and the graph tables it refers to.
 #[derive(Clone, Copy)]
@@ -50,7 +85,33 @@ impl Code {
             Code::Abs(x) => values[x].abs(),
             Code::Sign(x) => builtins::sign(values[x]),
             Code::ScaledSign(x, y) => values[x] * builtins::sign(values[y]),
-            Code::Closure(ref f) => f(values),
+            Code::Closure(ref f) => f.call(values),
+        }
+    }
+
+    /// One past the highest slot the code loads.
+    fn reach(&self) -> Reach {
+        match *self {
+            Code::Slot(x) | Code::Abs(x) | Code::Sign(x) => Reach::of([x]),
+            Code::Product(x, y) | Code::ScaledSign(x, y) => Reach::of([x, y]),
+            Code::Closure(ref f) => f.reach(),
+        }
+    }
+
+    /// # Safety
+    /// `v` was checked against a reach covering `self.reach()`.
+    #[inline(always)]
+    unsafe fn eval_checked(&self, v: Checked) -> f64 {
+        // SAFETY: every slot loaded is below `self.reach()`.
+        unsafe {
+            match *self {
+                Code::Slot(s) => v.load(s),
+                Code::Product(x, y) => v.load(x) * v.load(y),
+                Code::Abs(x) => v.load(x).abs(),
+                Code::Sign(x) => builtins::sign(v.load(x)),
+                Code::ScaledSign(x, y) => v.load(x) * builtins::sign(v.load(y)),
+                Code::Closure(ref f) => f.call_checked(v),
+            }
         }
     }
 }
@@ -209,7 +270,8 @@ pub fn compile_closure(tree: &Tree, a: Arg) -> Closure {
     match a.as_slot() {
         Some(s) => {
             let s = s as usize;
-            Box::new(move |v| v[s])
+            // SAFETY: it loads `s` alone.
+            unsafe { Closure::new(Reach::of([s]), move |v| v.load(s)) }
         }
         None => closure(tree, &tree.nodes[a.index()]),
     }
@@ -455,11 +517,8 @@ fn sum_of<T: SumTerm>(scale: usize, terms: Vec<T>) -> Closure {
         .fold(Reach::of([scale]), Reach::join);
     fn sized<T: SumTerm, const N: usize>(reach: Reach, scale: usize, terms: &[T]) -> Closure {
         let terms: [T; N] = std::array::from_fn(|i| terms[i]);
-        Box::new(move |v| {
-            let v = reach.check(v);
-            // SAFETY: `v` was checked against the reach of `scale` and every term.
-            unsafe { v.load(scale) * add_terms(&terms, v) }
-        })
+        // SAFETY: the reach covers `scale` and every term.
+        unsafe { Closure::new(reach, move |v| v.load(scale) * add_terms(&terms, v)) }
     }
     match terms.len() {
         2 => sized::<T, 2>(reach, scale, &terms),
@@ -475,11 +534,8 @@ fn sum_of<T: SumTerm>(scale: usize, terms: Vec<T>) -> Closure {
         12 => sized::<T, 12>(reach, scale, &terms),
         _ => {
             let terms = terms.into_boxed_slice();
-            Box::new(move |v| {
-                let v = reach.check(v);
-                // SAFETY: as for the sized sums.
-                unsafe { v.load(scale) * add_terms(&terms, v) }
-            })
+            // SAFETY: as for the sized sums.
+            unsafe { Closure::new(reach, move |v| v.load(scale) * add_terms(&terms, v)) }
         }
     }
 }
@@ -524,11 +580,23 @@ fn closure(tree: &Tree, node: &Node) -> Closure {
         // AND, OR and IF evaluate only what they need.
         Node::And(a, b) => {
             let (a, b) = (c(a), c(b));
-            Box::new(move |v| truth(a.eval(v) != 0.0 && b.eval(v) != 0.0))
+            let reach = a.reach().join(b.reach());
+            // SAFETY: the reach covers both operands.
+            unsafe {
+                Closure::new(reach, move |v| {
+                    truth(a.eval_checked(v) != 0.0 && b.eval_checked(v) != 0.0)
+                })
+            }
         }
         Node::Or(a, b) => {
             let (a, b) = (c(a), c(b));
-            Box::new(move |v| truth(a.eval(v) != 0.0 || b.eval(v) != 0.0))
+            let reach = a.reach().join(b.reach());
+            // SAFETY: the reach covers both operands.
+            unsafe {
+                Closure::new(reach, move |v| {
+                    truth(a.eval_checked(v) != 0.0 || b.eval_checked(v) != 0.0)
+                })
+            }
         }
         Node::If(cond, a, b) => if_closure(tree, cond, c(a), c(b)),
         Node::Abs(a) => unary(tree, a, f64::abs),
@@ -552,7 +620,13 @@ fn closure(tree: &Tree, node: &Node) -> Closure {
         Node::Zidz(a, b) => binary(tree, a, b, |a, b| builtins::xidz(a, b, 0.0)),
         Node::Xidz(a, b, x) => {
             let (a, b, x) = (c(a), c(b), c(x));
-            Box::new(move |v| builtins::xidz(a.eval(v), b.eval(v), x.eval(v)))
+            let reach = a.reach().join(b.reach()).join(x.reach());
+            // SAFETY: the reach covers the three operands.
+            unsafe {
+                Closure::new(reach, move |v| {
+                    builtins::xidz(a.eval_checked(v), b.eval_checked(v), x.eval_checked(v))
+                })
+            }
         }
         Node::Graph(x, table) => {
             let table = tree.tables[table as usize].clone();
@@ -581,14 +655,13 @@ fn time_function(
         fn apply<A: Fetch, B: Fetch>(self, a: A, b: B) -> Closure {
             let f = self.0;
             let reach = a.reach().join(b.reach()).join(clock());
-            Box::new(move |v| {
-                let v = reach.check(v);
-                // SAFETY: `v` was checked against the reach of `a`, `b`, TIME and DT.
-                unsafe {
+            // SAFETY: the reach covers `a`, `b`, TIME and DT.
+            unsafe {
+                Closure::new(reach, move |v| {
                     let (time, dt) = (v.load(TIME_SLOT as usize), v.load(DT_SLOT as usize));
                     f(a.get(v), b.get(v), time, dt)
-                }
-            })
+                })
+            }
         }
     }
     with_pair(tree, a, b, Timed(f))
@@ -655,15 +728,15 @@ impl Fetch for SignLoad {
     }
 }
 
-/// A call checks its own loads.
 impl Fetch for Closure {
     fn reach(&self) -> Reach {
-        Reach::default()
+        self.reach
     }
 
     #[inline(always)]
     unsafe fn get(&self, v: Checked) -> f64 {
-        self(v.all())
+        // SAFETY: the caller checked `v` against a reach covering this closure's.
+        unsafe { self.call_checked(v) }
     }
 }
 
@@ -707,16 +780,17 @@ fn if_closure(tree: &Tree, cond: Arg, a: Code, b: Code) -> Closure {
     impl<T: Fn(f64, f64) -> bool + 'static> Pair for Test<T> {
         fn apply<X: Fetch, Y: Fetch>(self, x: X, y: Y) -> Closure {
             let Test { test, a, b } = self;
-            let reach = x.reach().join(y.reach());
-            Box::new(move |v| {
-                let checked = reach.check(v);
-                // SAFETY: `checked` was checked against the reach of `x` and `y`.
-                if test(unsafe { x.get(checked) }, unsafe { y.get(checked) }) {
-                    a.eval(v)
-                } else {
-                    b.eval(v)
-                }
-            })
+            let reach = x.reach().join(y.reach()).join(a.reach()).join(b.reach());
+            // SAFETY: the reach covers the compared operands and both branches.
+            unsafe {
+                Closure::new(reach, move |v| {
+                    if test(x.get(v), y.get(v)) {
+                        a.eval_checked(v)
+                    } else {
+                        b.eval_checked(v)
+                    }
+                })
+            }
         }
     }
     // Generic, not a `fn` pointer: each comparison is compiled into its closure rather than
@@ -740,13 +814,17 @@ fn if_closure(tree: &Tree, cond: Arg, a: Code, b: Code) -> Closure {
         Some(Node::Ne(x, y)) => fused(tree, x, y, a, b, |x, y| x != y),
         _ => {
             let cond = compile(tree, cond);
-            Box::new(move |v| {
-                if cond.eval(v) != 0.0 {
-                    a.eval(v)
-                } else {
-                    b.eval(v)
-                }
-            })
+            let reach = cond.reach().join(a.reach()).join(b.reach());
+            // SAFETY: the reach covers the condition and both branches.
+            unsafe {
+                Closure::new(reach, move |v| {
+                    if cond.eval_checked(v) != 0.0 {
+                        a.eval_checked(v)
+                    } else {
+                        b.eval_checked(v)
+                    }
+                })
+            }
         }
     }
 }
@@ -756,12 +834,8 @@ fn unary(tree: &Tree, a: Arg, op: impl Fn(f64) -> f64 + 'static) -> Closure {
     impl<F: Fn(f64) -> f64 + 'static> Operand<Closure> for Unary<F> {
         fn apply<A: Fetch>(self, a: A) -> Closure {
             let op = self.0;
-            let reach = a.reach();
-            Box::new(move |v| {
-                let v = reach.check(v);
-                // SAFETY: `v` was checked against the reach of `a`.
-                op(unsafe { a.get(v) })
-            })
+            // SAFETY: the reach is `a`'s.
+            unsafe { Closure::new(a.reach(), move |v| op(a.get(v))) }
         }
     }
     with_operand(tree, a, Unary(op))
@@ -774,11 +848,8 @@ fn binary(tree: &Tree, a: Arg, b: Arg, op: impl Fn(f64, f64) -> f64 + 'static) -
         fn apply<A: Fetch, B: Fetch>(self, a: A, b: B) -> Closure {
             let op = self.0;
             let reach = a.reach().join(b.reach());
-            Box::new(move |v| {
-                let v = reach.check(v);
-                // SAFETY: `v` was checked against the reach of `a` and `b`.
-                unsafe { op(a.get(v), b.get(v)) }
-            })
+            // SAFETY: the reach covers `a` and `b`.
+            unsafe { Closure::new(reach, move |v| op(a.get(v), b.get(v))) }
         }
     }
     with_pair(tree, a, b, Apply(op))
@@ -848,13 +919,13 @@ mod tests {
     /// closure, on the same values.
     fn both(nodes: &[Node], root: Arg, values: &[f64]) -> (f64, f64) {
         let tree = Tree { nodes, tables: &[] };
-        let nested = compile_closure(&tree, root)(values);
+        let nested = compile_closure(&tree, root).call(values);
         let mut scratch = Scratch::new(values.len());
         let mut program = Vec::new();
         compile_equation(&tree, root, values.len() + 100, &mut scratch, &mut program);
         let mut slots = [values, scratch.values(), &[0.0; 101][..]].concat();
         for (target, equation) in &program {
-            slots[*target] = equation(&slots);
+            slots[*target] = equation.call(&slots);
         }
         (nested, slots[values.len() + 100])
     }

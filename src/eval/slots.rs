@@ -66,11 +66,6 @@ impl<'a> Checked<'a> {
         // the length.
         unsafe { *self.0.get_unchecked(slot) }
     }
-
-    /// The whole vector, for code that checks its own accesses.
-    pub fn all(self) -> &'a [f64] {
-        self.0
-    }
 }
 
 /// A mutable slot vector checked against a reach.
@@ -95,9 +90,10 @@ impl CheckedMut<'_> {
         unsafe { *self.0.get_unchecked_mut(slot) = value }
     }
 
-    /// The whole vector, for code that checks its own accesses.
-    pub fn all(&self) -> &[f64] {
-        self.0
+    /// The vector for reading, checked against the same reach.
+    #[inline(always)]
+    pub fn checked(&self) -> Checked<'_> {
+        Checked(self.0)
     }
 }
 

@@ -180,23 +180,28 @@ enum Segment {
 /// Auxiliaries: target slot and equation, in order.
 struct Evals {
     equations: Vec<(usize, Closure)>,
-    targets: Reach,
+    /// The reach of every target and equation: the vector is checked once for them all.
+    reach: Reach,
 }
 
 impl Evals {
     fn new(equations: Vec<(usize, Closure)>) -> Evals {
-        let targets = Reach::of(equations.iter().map(|&(target, _)| target));
-        Evals { equations, targets }
+        let reach = equations
+            .iter()
+            .map(|(target, equation)| Reach::of([*target]).join(equation.reach()))
+            .fold(Reach::default(), Reach::join);
+        Evals { equations, reach }
     }
 
     /// Computes the equations in order; a `Flaws` of what they computed.
     fn run(&self, values: &mut [f64]) -> Flaws {
-        let mut values = self.targets.check_mut(values);
+        let mut values = self.reach.check_mut(values);
         let mut flaws = Flaws::NONE;
         for (target, equation) in &self.equations {
-            let value = equation(values.all());
+            // SAFETY (both): `values` was checked against `self.reach`, which covers every
+            // equation's reach and every target.
+            let value = unsafe { equation.call_checked(values.checked()) };
             flaws.note(value);
-            // SAFETY: every target is below `self.targets`, which `values` was checked against.
             unsafe { values.store(*target, value) }
         }
         flaws
