@@ -80,7 +80,7 @@ fn events_before(t: f64, first: f64, interval: f64) -> f64 {
     }
 }
 
-/// `x.ceil()` for `x >= 0`, without the call to libm that `ceil` costs on baseline x86-64
+/// `x.ceil()` for `x` from +0 up, without the call to libm that `ceil` costs on baseline x86-64
 /// (PULSE takes two a step). Below 2^52, adding 2^52 lands where the doubles are the
 /// integers, so the sum rounds `x` to the nearest integer and taking 2^52 away again is
 /// exact; that integer is within 1/2 of `x`, so it is the ceiling or one below it. Larger
