@@ -79,14 +79,8 @@ impl Code {
     }
 
     fn eval_compound(&self, values: &[f64]) -> f64 {
-        match *self {
-            Code::Slot(s) => values[s],
-            Code::Product(x, y) => values[x] * values[y],
-            Code::Abs(x) => values[x].abs(),
-            Code::Sign(x) => builtins::sign(values[x]),
-            Code::ScaledSign(x, y) => values[x] * builtins::sign(values[y]),
-            Code::Closure(ref f) => f.call(values),
-        }
+        // SAFETY: `values` is checked against the code's own reach.
+        unsafe { self.eval_checked(self.reach().check(values)) }
     }
 
     /// One past the highest slot the code loads.
