@@ -330,8 +330,13 @@ impl<'p> Simulation<'p> {
         self.initialize()?;
         sink.begin(&self.columns)?;
         let grid = self.grid;
+        // Counted rather than `grid.saved(n)`: an integer division a step.
+        let mut next_saved = 0;
         for n in 0..=grid.steps {
-            let saved = grid.saved(n);
+            let saved = n == next_saved || n == grid.steps;
+            if n == next_saved {
+                next_saved += grid.save_stride;
+            }
             self.start_step(n, saved)?;
             if saved {
                 self.emit(sink)?;
@@ -368,6 +373,8 @@ impl<'p> Simulation<'p> {
 
     /// The step's start: TIME, the auxiliaries and hidden states, then what they record;
     /// the auxiliaries only the output reads if the step's values are `seen`.
+    // Inlined into the loops that call it: its frame cost 12 instructions a step.
+    #[inline(always)]
     fn start_step(&mut self, n: u64, seen: bool) -> Result<(), RunError> {
         self.set_time(n as f64);
         self.run_ops(Ops::Step, Phase::StepStart(n))?;
