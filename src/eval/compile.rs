@@ -53,6 +53,18 @@ impl Closure {
 pub struct Tree<'a> {
     pub nodes: &'a [Node],
     pub tables: &'a [Table],
+    /// Which slots hold a value fixed for the whole run, and the slot values before it: a
+    /// sum folds a term's sign into its constant factor.
+    pub constant: &'a [bool],
+    pub values: &'a [f64],
+}
+
+impl Tree<'_> {
+    /// The value of `a` if it is a slot fixed for the whole run.
+    fn constant_value(&self, a: Arg) -> Option<f64> {
+        let slot = a.as_slot()? as usize;
+        self.constant.get(slot)?.then(|| self.values[slot])
+    }
 }
 
 /// An executable expression: the common small forms over slots are evaluated in place,
@@ -340,7 +352,7 @@ pub fn compile_equation(
             .into_iter()
             .map(|(sign, term)| sum_term(tree, sign, term, scratch, out))
             .collect();
-        sum(scale, terms)
+        sum(scale, terms, scratch.one())
     } else {
         compile_closure(tree, a)
     };
@@ -399,15 +411,25 @@ fn sum_term(
         }
     };
     match term.is_node().then(|| tree.nodes[term.index()]) {
+        // `sign*(k*x)` is `(sign*k)*x` exactly: negation does not round.
+        Some(Node::Mul(x, y)) if let Some((k, x)) = constant_factor(tree, x, y) => {
+            Term::Scaled(Scaled(sign * k, slot(x)))
+        }
         // Factors that a closure fetches without a call stay in one closure for the term.
         Some(Node::Mul(x, y)) if !(fetched(tree, x) && fetched(tree, y)) || both_slots(x, y) => {
             Term::Product(SignedProduct(sign, slot(x), slot(y)))
         }
-        Some(Node::Step(h, t0)) => Term::Step(sign, slot(h), slot(t0)),
-        _ => {
-            let x = slot(term);
-            Term::Product(SignedProduct(sign, x, scratch.one()))
-        }
+        Some(Node::Step(h, t0)) => Term::Step(SignedStep(sign, slot(h), slot(t0))),
+        _ => Term::Scaled(Scaled(sign, slot(term))),
+    }
+}
+
+/// `x*y` as `k*z` where one factor is a constant `k`.
+fn constant_factor(tree: &Tree, x: Arg, y: Arg) -> Option<(f64, Arg)> {
+    match (tree.constant_value(x), tree.constant_value(y)) {
+        (Some(k), _) => Some((k, y)),
+        (None, Some(k)) => Some((k, x)),
+        (None, None) => None,
     }
 }
 
@@ -428,15 +450,70 @@ fn fetched(tree: &Tree, a: Arg) -> bool {
 /// A term of a sum, with its sign.
 #[derive(Clone, Copy)]
 enum Term {
-    /// `x*y`.
+    Scaled(Scaled),
     Product(SignedProduct),
     /// STEP(height, t0), evaluated in place: sums of steps are how inputs are written.
-    Step(f64, usize, usize),
+    Step(SignedStep),
+}
+
+impl Term {
+    fn scaled(self) -> Option<Scaled> {
+        match self {
+            Term::Scaled(scaled) => Some(scaled),
+            Term::Product(_) | Term::Step(_) => None,
+        }
+    }
+
+    fn product(self, one: usize) -> Option<SignedProduct> {
+        match self {
+            Term::Scaled(scaled) => Some(scaled.product(one)),
+            Term::Product(product) => Some(product),
+            Term::Step(_) => None,
+        }
+    }
+
+    fn scaled_or_step(self) -> Option<Mixed<Scaled>> {
+        match self {
+            Term::Step(step) => Some(Mixed::Step(step)),
+            _ => self.scaled().map(Mixed::Term),
+        }
+    }
+
+    fn product_or_step(self, one: usize) -> Mixed<SignedProduct> {
+        match self {
+            Term::Scaled(scaled) => Mixed::Term(scaled.product(one)),
+            Term::Product(product) => Mixed::Term(product),
+            Term::Step(step) => Mixed::Step(step),
+        }
+    }
+}
+
+/// `k*x`: a constant, the term's sign folded in, times a slot.
+#[derive(Clone, Copy)]
+struct Scaled(f64, usize);
+
+impl Scaled {
+    /// The same term as a product with the slot that holds 1 (`x*1` is `x` exactly).
+    fn product(self, one: usize) -> SignedProduct {
+        SignedProduct(self.0, self.1, one)
+    }
 }
 
 /// `sign*x*y` over two slots.
 #[derive(Clone, Copy)]
 struct SignedProduct(f64, usize, usize);
+
+/// `sign*STEP(h, t0)` over two slots.
+#[derive(Clone, Copy)]
+struct SignedStep(f64, usize, usize);
+
+/// The terms of a sum with STEPs: the STEPs and one other kind, so that each term costs
+/// one test of what it is.
+#[derive(Clone, Copy)]
+enum Mixed<T> {
+    Term(T),
+    Step(SignedStep),
+}
 
 /// A term as a sum closure computes it in place.
 trait SumTerm: Copy + 'static {
@@ -445,6 +522,19 @@ trait SumTerm: Copy + 'static {
     /// # Safety
     /// `v` was checked against the term's reach.
     unsafe fn value(self, v: Checked) -> f64;
+}
+
+impl SumTerm for Scaled {
+    fn reach(self) -> Reach {
+        Reach::of([self.1])
+    }
+
+    #[inline(always)]
+    unsafe fn value(self, v: Checked) -> f64 {
+        let Scaled(k, x) = self;
+        // SAFETY: the caller checked `v` against the reach of `x`.
+        unsafe { k * v.load(x) }
+    }
 }
 
 impl SumTerm for SignedProduct {
@@ -460,11 +550,27 @@ impl SumTerm for SignedProduct {
     }
 }
 
-impl SumTerm for Term {
+impl SumTerm for SignedStep {
+    fn reach(self) -> Reach {
+        Reach::of([self.1, self.2]).join(clock())
+    }
+
+    #[inline(always)]
+    unsafe fn value(self, v: Checked) -> f64 {
+        let SignedStep(sign, h, t0) = self;
+        // SAFETY: the caller checked `v` against the reach of `h`, `t0` and the clock.
+        unsafe {
+            let (time, dt) = (v.load(TIME_SLOT as usize), v.load(DT_SLOT as usize));
+            sign * builtins::step(v.load(h), v.load(t0), time, dt)
+        }
+    }
+}
+
+impl<T: SumTerm> SumTerm for Mixed<T> {
     fn reach(self) -> Reach {
         match self {
-            Term::Product(product) => product.reach(),
-            Term::Step(_, h, t0) => Reach::of([h, t0]).join(clock()),
+            Mixed::Term(term) => term.reach(),
+            Mixed::Step(step) => step.reach(),
         }
     }
 
@@ -473,11 +579,8 @@ impl SumTerm for Term {
         // SAFETY: the caller checked `v` against the reach of the term.
         unsafe {
             match self {
-                Term::Product(product) => product.value(v),
-                Term::Step(sign, h, t0) => {
-                    let (time, dt) = (v.load(TIME_SLOT as usize), v.load(DT_SLOT as usize));
-                    sign * builtins::step(v.load(h), v.load(t0), time, dt)
-                }
+                Mixed::Term(term) => term.value(v),
+                Mixed::Step(step) => step.value(v),
             }
         }
     }
@@ -488,18 +591,28 @@ fn clock() -> Reach {
     Reach::of([TIME_SLOT as usize, DT_SLOT as usize])
 }
 
-/// `v[scale] * Σ sign*v[x]*v[y]`, added left to right from -0 (the identity of `+`, so the
-/// first term keeps its sign even when it is -0). A sum of products alone gets closures
-/// that do not ask each term what it is.
-fn sum(scale: usize, terms: Vec<Term>) -> Closure {
-    let product = |term: &Term| match *term {
-        Term::Product(product) => Some(product),
-        Term::Step(..) => None,
-    };
-    match terms.iter().map(product).collect::<Option<Vec<_>>>() {
-        Some(products) => sum_of(scale, products),
-        None => sum_of(scale, terms),
+/// `v[scale] * Σ terms`, added left to right from -0 (the identity of `+`, so the first term
+/// keeps its sign even when it is -0). The closure is specialised on the kinds of term the
+/// sum has, so that it asks no term, or each term once, what it is.
+fn sum(scale: usize, terms: Vec<Term>, one: usize) -> Closure {
+    if let Some(scaled) = every(&terms, Term::scaled) {
+        return sum_of(scale, scaled);
     }
+    if let Some(products) = every(&terms, |t| t.product(one)) {
+        return sum_of(scale, products);
+    }
+    if let Some(mixed) = every(&terms, Term::scaled_or_step) {
+        return sum_of(scale, mixed);
+    }
+    sum_of(
+        scale,
+        terms.iter().map(|t| t.product_or_step(one)).collect(),
+    )
+}
+
+/// The terms as `T`, if each is one.
+fn every<T>(terms: &[Term], as_t: impl Fn(Term) -> Option<T>) -> Option<Vec<T>> {
+    terms.iter().map(|&t| as_t(t)).collect()
 }
 
 /// Short sums get a closure per length with the loop unrolled, so there is no loop-exit
@@ -912,7 +1025,7 @@ mod tests {
     /// The equation through `compile_equation` (scratch ops first) and as one nested
     /// closure, on the same values.
     fn both(nodes: &[Node], root: Arg, values: &[f64]) -> (f64, f64) {
-        let tree = Tree { nodes, tables: &[] };
+        let tree = tree(nodes, values);
         let nested = compile_closure(&tree, root).call(values);
         let mut scratch = Scratch::new(values.len());
         let mut program = Vec::new();
@@ -924,8 +1037,26 @@ mod tests {
         (nested, slots[values.len() + 100])
     }
 
+    /// Slots 3 and 9 hold constants, which sums fold into their terms' signs.
+    const CONSTANT: [bool; SLOTS] = {
+        let mut constant = [false; SLOTS];
+        constant[3] = true;
+        constant[9] = true;
+        constant
+    };
+
+    fn tree<'a>(nodes: &'a [Node], values: &'a [f64]) -> Tree<'a> {
+        Tree {
+            nodes,
+            tables: &[],
+            constant: &CONSTANT,
+            values,
+        }
+    }
+
     /// Equations whose roots are sums: with negations, STEPs (on and before their time),
-    /// scales, products of three, a function of a sum, and a STEP whose height is a sum.
+    /// scales, constant factors on either side, products of three, a function of a sum, and
+    /// a STEP whose height is a sum; with each mix of constant factors, products and STEPs.
     fn sums() -> (Vec<Node>, Vec<Arg>) {
         let mut n = Vec::new();
         let bc = add(&mut n, Node::Mul(slot(3), slot(4)));
@@ -947,7 +1078,26 @@ mod tests {
         let high = add(&mut n, Node::Step(a_bc, slot(7)));
         let steps = add(&mut n, Node::Add(high, step));
         let two_scaled = add(&mut n, Node::Mul(plus_neg, slot(9)));
-        let roots = vec![first, scaled, with_calls, negations, steps, two_scaled];
+        let ae = add(&mut n, Node::Mul(slot(2), slot(8)));
+        let cb = add(&mut n, Node::Mul(slot(4), slot(3)));
+        let ae_cb = add(&mut n, Node::Sub(ae, cb));
+        let products = add(&mut n, Node::Add(ae_cb, slot(5)));
+        let ae_step = add(&mut n, Node::Add(ae, step));
+        let products_steps = add(&mut n, Node::Sub(ae_step, neg_d));
+        let abs_9 = add(&mut n, Node::Mul(abs, slot(9)));
+        let cb_abs = add(&mut n, Node::Sub(cb, abs_9));
+        let constant_factors = add(&mut n, Node::Add(cb_abs, neg_d));
+        let roots = vec![
+            first,
+            scaled,
+            with_calls,
+            negations,
+            steps,
+            two_scaled,
+            products,
+            products_steps,
+            constant_factors,
+        ];
         (n, roots)
     }
 
@@ -977,10 +1127,7 @@ mod tests {
     #[test]
     fn a_sum_is_one_closure_with_its_calls_computed_before() {
         let (nodes, roots) = sums();
-        let tree = Tree {
-            nodes: &nodes,
-            tables: &[],
-        };
+        let tree = tree(&nodes, &[0.0; SLOTS]);
         let count = |root| {
             let mut scratch = Scratch::new(SLOTS);
             let mut program = Vec::new();

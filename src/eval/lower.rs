@@ -25,6 +25,8 @@ pub struct Lowered {
     pub layout: Layout,
     /// Slot values before the run: DT, STARTTIME, STOPTIME, the consts and the literal pool.
     pub initial: Vec<f64>,
+    /// Which slots hold those values for the whole run.
+    pub constant: Vec<bool>,
     /// Computes the initial values of the levels (and what they need).
     pub init_ops: Vec<Op>,
     /// Auxiliaries and hidden states at the start of a step, in dependency order.
@@ -168,6 +170,7 @@ pub fn lower(
         nodes,
         inlined,
         initial: values,
+        constant,
         init_ops,
         step_ops,
         output_ops,
@@ -412,6 +415,8 @@ impl Lowerer<'_> {
             let tree = Tree {
                 nodes: &self.nodes,
                 tables: &self.model.tables,
+                constant: &self.constant,
+                values: &self.values,
             };
             let value = compile(&tree, folded).eval(&self.values);
             self.nodes.truncate(mark);

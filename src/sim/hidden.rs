@@ -101,7 +101,17 @@ impl Memory<'_> {
 
 impl Simulation<'_> {
     /// Records what PREVIOUS and DELAYPPL keep from step `n`, once its auxiliaries are known.
+    // Inlined so that a model without them pays one branch a step, not a call.
+    #[inline(always)]
     pub(super) fn commit(&mut self, n: u64) {
+        if self.program.commits.is_empty() {
+            return;
+        }
+        self.commit_each(n);
+    }
+
+    #[inline(never)]
+    fn commit_each(&mut self, n: u64) {
         for commit in &self.program.commits {
             match commit {
                 CompiledCommit::Previous { x, memory } => {

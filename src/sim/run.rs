@@ -119,6 +119,8 @@ impl Program {
         let tree = Tree {
             nodes: &lowered.nodes,
             tables: &lowered.tables,
+            constant: &lowered.constant,
+            values: &lowered.initial,
         };
         let mut scratch = Scratch::new(lowered.initial.len());
         let inlined = &lowered.inlined;
