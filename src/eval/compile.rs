@@ -6,7 +6,7 @@
 //! registers, and a slot operand is a plain load with no dispatch.
 
 use super::slots::{Checked, Reach};
-use super::{Arg, Commit, DT_SLOT, Node, Op, OpKind, TIME_SLOT};
+use super::{Arg, Commit, Constants, DT_SLOT, Node, Op, OpKind, TIME_SLOT};
 use crate::builtins;
 use crate::builtins::graph::Table;
 use crate::model::VarId;
@@ -53,18 +53,8 @@ impl Closure {
 pub struct Tree<'a> {
     pub nodes: &'a [Node],
     pub tables: &'a [Table],
-    /// Which slots hold a value fixed for the whole run, and the slot values before it: a
-    /// sum folds a term's sign into its constant factor.
-    pub constant: &'a [bool],
-    pub values: &'a [f64],
-}
-
-impl Tree<'_> {
-    /// The value of `a` if it is a slot fixed for the whole run.
-    fn constant_value(&self, a: Arg) -> Option<f64> {
-        let slot = a.as_slot()? as usize;
-        self.constant.get(slot)?.then(|| self.values[slot])
-    }
+    /// A sum folds a term's sign into its constant factor.
+    pub constants: Constants<'a>,
 }
 
 /// An executable expression: the common small forms over slots are evaluated in place,
@@ -334,8 +324,8 @@ fn worth_a_sum(tree: &Tree, chain: &[(f64, Arg)], scaled: bool) -> bool {
 /// sum at its root needs, then the equation itself.
 ///
 /// A sum `t1 ± t2 ± ...` (optionally times a slot) becomes one closure adding its terms in
-/// order; each term is `±x*y` over two slots (a term that is one slot is `x*1`, exact), and
-/// a term that is neither is computed just before into a scratch slot. The terms are pure and
+/// order; each term is a constant (its sign folded in) times a slot, `±x*y` over two slots,
+/// or a STEP, and a term that is none of these is computed just before into a scratch slot. The terms are pure and
 /// the root is always evaluated, so computing them first changes no value; the additions
 /// happen in the written order, so the result is bit for bit the nested one's.
 pub fn compile_equation(
@@ -390,7 +380,7 @@ fn chain(tree: &Tree, a: Arg) -> Vec<(f64, Arg)> {
     terms
 }
 
-/// One term `sign * x * y` over slots; `-t` flips the sign (`a + -t` is exactly `a - t`).
+/// One term `sign * t` over slots; `-t` flips the sign (`a + -t` is exactly `a - t`).
 fn sum_term(
     tree: &Tree,
     mut sign: f64,
@@ -426,7 +416,7 @@ fn sum_term(
 
 /// `x*y` as `k*z` where one factor is a constant `k`.
 fn constant_factor(tree: &Tree, x: Arg, y: Arg) -> Option<(f64, Arg)> {
-    match (tree.constant_value(x), tree.constant_value(y)) {
+    match (tree.constants.value(x), tree.constants.value(y)) {
         (Some(k), _) => Some((k, y)),
         (None, Some(k)) => Some((k, x)),
         (None, None) => None,
@@ -474,8 +464,9 @@ impl Term {
 
     fn scaled_or_step(self) -> Option<Mixed<Scaled>> {
         match self {
+            Term::Scaled(scaled) => Some(Mixed::Term(scaled)),
+            Term::Product(_) => None,
             Term::Step(step) => Some(Mixed::Step(step)),
-            _ => self.scaled().map(Mixed::Term),
         }
     }
 
@@ -1049,8 +1040,10 @@ mod tests {
         Tree {
             nodes,
             tables: &[],
-            constant: &CONSTANT,
-            values,
+            constants: Constants {
+                fixed: &CONSTANT,
+                values,
+            },
         }
     }
 
@@ -1082,8 +1075,9 @@ mod tests {
         let cb = add(&mut n, Node::Mul(slot(4), slot(3)));
         let ae_cb = add(&mut n, Node::Sub(ae, cb));
         let products = add(&mut n, Node::Add(ae_cb, slot(5)));
-        let ae_step = add(&mut n, Node::Add(ae, step));
-        let products_steps = add(&mut n, Node::Sub(ae_step, neg_d));
+        let d_ae = add(&mut n, Node::Sub(slot(5), ae));
+        let d_ae_step = add(&mut n, Node::Sub(d_ae, step));
+        let products_steps = add(&mut n, Node::Sub(d_ae_step, cb));
         let abs_9 = add(&mut n, Node::Mul(abs, slot(9)));
         let cb_abs = add(&mut n, Node::Sub(cb, abs_9));
         let constant_factors = add(&mut n, Node::Add(cb_abs, neg_d));

@@ -143,7 +143,11 @@ pub fn lower(
         constant,
         ..
     } = lowerer;
-    let breaks = break_times(&nodes, &values, &constant, fixed.dt);
+    let constants = Constants {
+        fixed: &constant,
+        values: &values,
+    };
+    let breaks = break_times(&nodes, constants, fixed.dt);
     let (step_ops, output_ops) = split_outputs(
         &nodes,
         &values,
@@ -186,6 +190,14 @@ pub fn lower(
 }
 
 impl Lowered {
+    /// The slots fixed for the whole run, with their values.
+    pub fn constants(&self) -> Constants<'_> {
+        Constants {
+            fixed: &self.constant,
+            values: &self.initial,
+        }
+    }
+
     /// Whether the expression `a` reads any slot in `slots`.
     pub fn reads_any(&self, a: Arg, slots: &std::ops::Range<usize>) -> bool {
         !visit(&self.nodes, a, &mut |x| match x.as_slot() {
@@ -300,11 +312,8 @@ fn cannot_fail(nodes: &[Node], a: Arg, hidden: &std::ops::Range<usize>, values: 
     })
 }
 
-fn break_times(nodes: &[Node], values: &[f64], fixed: &[bool], dt: f64) -> Vec<f64> {
-    let constant = |a: Arg| {
-        let slot = a.as_slot()? as usize;
-        fixed[slot].then(|| values[slot])
-    };
+fn break_times(nodes: &[Node], constants: Constants, dt: f64) -> Vec<f64> {
+    let constant = |a: Arg| constants.value(a);
     let mut times: Vec<f64> = nodes
         .iter()
         .filter_map(|node| match *node {
@@ -390,9 +399,15 @@ impl Lowerer<'_> {
         Arg::slot(slot)
     }
 
+    fn constants(&self) -> Constants<'_> {
+        Constants {
+            fixed: &self.constant,
+            values: &self.values,
+        }
+    }
+
     fn constant_value(&self, a: Arg) -> Option<f64> {
-        let slot = a.as_slot()? as usize;
-        self.constant[slot].then(|| self.values[slot])
+        self.constants().value(a)
     }
 
     /// Evaluates a const-only expression, leaving nothing behind in the arena.
@@ -415,8 +430,7 @@ impl Lowerer<'_> {
             let tree = Tree {
                 nodes: &self.nodes,
                 tables: &self.model.tables,
-                constant: &self.constant,
-                values: &self.values,
+                constants: self.constants(),
             };
             let value = compile(&tree, folded).eval(&self.values);
             self.nodes.truncate(mark);

@@ -52,6 +52,22 @@ impl Arg {
     }
 }
 
+/// The slots that hold a value fixed for the whole run (DT, STARTTIME, STOPTIME, the consts,
+/// the literals), with the slot values before it.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Constants<'a> {
+    pub fixed: &'a [bool],
+    pub values: &'a [f64],
+}
+
+impl Constants<'_> {
+    /// The value of `a` if it is one of those slots.
+    pub fn value(&self, a: Arg) -> Option<f64> {
+        let slot = a.as_slot()? as usize;
+        self.fixed.get(slot)?.then(|| self.values[slot])
+    }
+}
+
 /// An operation of a lowered expression. The builtins are flattened into variants so that
 /// evaluating one is a single dispatch.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -119,8 +119,7 @@ impl Program {
         let tree = Tree {
             nodes: &lowered.nodes,
             tables: &lowered.tables,
-            constant: &lowered.constant,
-            values: &lowered.initial,
+            constants: lowered.constants(),
         };
         let mut scratch = Scratch::new(lowered.initial.len());
         let inlined = &lowered.inlined;
