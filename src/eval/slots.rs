@@ -6,6 +6,8 @@
 //! against it once makes every access below it safe, which is what the unsafe blocks here and
 //! at their callers rely on. This module is the only place that skips a check.
 
+use std::marker::PhantomData;
+
 /// One past the highest slot some code reads or writes.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Reach(usize);
@@ -27,7 +29,7 @@ impl Reach {
         if values.len() < self.0 {
             too_short(self.0, values.len());
         }
-        Checked(values)
+        Checked::new(values)
     }
 
     /// As `check`, for code that also writes slots.
@@ -50,21 +52,39 @@ fn too_short(reach: usize, len: usize) -> ! {
     )
 }
 
-/// A slot vector checked against a reach.
+/// A slot vector checked against a reach: its start alone, so that a closure gets it in one
+/// register (the length is kept in debug builds, for the loads' assertions).
 #[derive(Clone, Copy)]
-pub struct Checked<'a>(&'a [f64]);
+pub struct Checked<'a> {
+    start: *const f64,
+    #[cfg(debug_assertions)]
+    len: usize,
+    slots: PhantomData<&'a [f64]>,
+}
 
 impl<'a> Checked<'a> {
+    /// Only for a vector that `Reach::check` or `CheckedMut::checked` vouches for.
+    #[inline(always)]
+    fn new(values: &'a [f64]) -> Self {
+        Checked {
+            start: values.as_ptr(),
+            #[cfg(debug_assertions)]
+            len: values.len(),
+            slots: PhantomData,
+        }
+    }
+
     /// The value of `slot`.
     ///
     /// # Safety
     /// `slot` is below the reach this vector was checked against.
     #[inline(always)]
     pub unsafe fn load(self, slot: usize) -> f64 {
-        debug_assert!(slot < self.0.len());
+        #[cfg(debug_assertions)]
+        debug_assert!(slot < self.len);
         // SAFETY: the caller's slot is below the reach, which `Reach::check` compared with
-        // the length.
-        unsafe { *self.0.get_unchecked(slot) }
+        // the length; the vector is borrowed for `'a`.
+        unsafe { *self.start.add(slot) }
     }
 }
 
@@ -93,7 +113,7 @@ impl CheckedMut<'_> {
     /// The vector for reading, checked against the same reach.
     #[inline(always)]
     pub fn checked(&self) -> Checked<'_> {
-        Checked(self.0)
+        Checked::new(self.0)
     }
 }
 
