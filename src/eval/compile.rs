@@ -325,9 +325,10 @@ fn worth_a_sum(tree: &Tree, chain: &[(f64, Arg)], scaled: bool) -> bool {
 ///
 /// A sum `t1 ± t2 ± ...` (optionally times a slot) becomes one closure adding its terms in
 /// order; each term is a constant (its sign folded in) times a slot, `±x*y` over two slots,
-/// or a STEP, and a term that is none of these is computed just before into a scratch slot. The terms are pure and
-/// the root is always evaluated, so computing them first changes no value; the additions
-/// happen in the written order, so the result is bit for bit the nested one's.
+/// or a STEP, and a term that is none of these is computed just before into a scratch slot.
+/// The terms are pure and the root is always evaluated, so computing them first changes no
+/// value; the additions happen in the written order, so the result is bit for bit the nested
+/// one's.
 pub fn compile_equation(
     tree: &Tree,
     a: Arg,

@@ -313,12 +313,11 @@ fn cannot_fail(nodes: &[Node], a: Arg, hidden: &std::ops::Range<usize>, values: 
 }
 
 fn break_times(nodes: &[Node], constants: Constants, dt: f64) -> Vec<f64> {
-    let constant = |a: Arg| constants.value(a);
     let mut times: Vec<f64> = nodes
         .iter()
         .filter_map(|node| match *node {
-            Node::Step(_, t0) => constant(t0).map(|t| t - dt / 2.0),
-            Node::Ramp(_, t0) => constant(t0),
+            Node::Step(_, t0) => constants.value(t0).map(|t| t - dt / 2.0),
+            Node::Ramp(_, t0) => constants.value(t0),
             _ => None,
         })
         .filter(|t| t.is_finite())
