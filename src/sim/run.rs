@@ -331,13 +331,9 @@ impl<'p> Simulation<'p> {
         self.initialize()?;
         sink.begin(&self.columns)?;
         let grid = self.grid;
-        // Counted rather than `grid.saved(n)`: an integer division a step.
-        let mut next_saved = 0;
+        let mut rows = grid.saved_rows();
         for n in 0..=grid.steps {
-            let saved = n == next_saved || n == grid.steps;
-            if n == next_saved {
-                next_saved += grid.save_stride;
-            }
+            let saved = rows.next_is_saved(n);
             self.start_step(n, saved)?;
             if saved {
                 self.emit(sink)?;

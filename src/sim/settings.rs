@@ -170,6 +170,16 @@ impl TimeGrid {
         n.is_multiple_of(self.save_stride) || n == self.steps
     }
 
+    /// `saved` for the steps 0, 1, 2, ... in turn, counted rather than divided: the step
+    /// loop asks at every step.
+    pub fn saved_rows(&self) -> SavedRows {
+        SavedRows {
+            next: 0,
+            stride: self.save_stride,
+            last: self.steps,
+        }
+    }
+
     pub fn new(start: f64, dt: f64, steps: u64, save_stride: u64) -> Self {
         let per_unit = whole_multiple(1.0, dt).map(|m| m as f64);
         TimeGrid {
@@ -190,9 +200,45 @@ impl TimeGrid {
     }
 }
 
+/// Whether each step, asked in order from 0, is a saved row (`TimeGrid::saved_rows`).
+pub struct SavedRows {
+    next: u64,
+    stride: u64,
+    last: u64,
+}
+
+impl SavedRows {
+    /// Whether step `n` is saved; `n` is the step after the one last asked about.
+    #[inline(always)]
+    pub fn next_is_saved(&mut self, n: u64) -> bool {
+        let due = n == self.next;
+        if due {
+            self.next += self.stride;
+        }
+        due || n == self.last
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn saved_rows_counted_in_order_are_the_saved_steps() {
+        for steps in 0..40 {
+            for stride in 1..45 {
+                let grid = TimeGrid::new(0.0, 0.5, steps, stride);
+                let mut rows = grid.saved_rows();
+                for n in 0..=steps {
+                    assert_eq!(
+                        rows.next_is_saved(n),
+                        grid.saved(n),
+                        "{n} of {steps} by {stride}"
+                    );
+                }
+            }
+        }
+    }
 
     fn settings(start: f64, stop: f64, dt: f64, save_every: f64) -> RunSettings {
         RunSettings {
