@@ -53,6 +53,131 @@ pub fn pulse(volume: f64, first: f64, interval: f64, time: f64, dt: f64) -> f64 
     }
 }
 
+/// How many values a pulse train remembers between steps (`pulse_train`).
+pub const PULSE_MEMORY: usize = 4;
+
+/// PULSE with a memory: `quiet` keeps `[first, interval, from, to]`, a span of time over which
+/// the train `(first, interval)` counts the same number of events, so that a step whose
+/// `[TIME - dt/2, TIME + dt/2]` lies in it has no event and is 0 without counting (two
+/// divisions). The memory starts as zeros, which hold no step but one of no width. It
+/// returns what `pulse` does, bit for bit.
+// Inlined, and the counting kept out of line, so that a quiet step costs its comparisons.
+#[inline(always)]
+pub fn pulse_train(
+    volume: impl FnOnce() -> f64,
+    first: f64,
+    interval: f64,
+    time: f64,
+    dt: f64,
+    quiet: &mut [f64; PULSE_MEMORY],
+) -> f64 {
+    let (lo, hi) = (time - dt / 2.0, time + dt / 2.0);
+    let [quiet_first, quiet_interval, from, to] = *quiet;
+    if first == quiet_first && interval == quiet_interval && from <= lo && hi <= to {
+        return 0.0;
+    }
+    count_pulse(volume(), first, interval, time, dt, quiet)
+}
+
+/// `pulse`, remembering the quiet span that the next steps are likely to fall in.
+#[inline(never)]
+fn count_pulse(
+    volume: f64,
+    first: f64,
+    interval: f64,
+    time: f64,
+    dt: f64,
+    quiet: &mut [f64; PULSE_MEMORY],
+) -> f64 {
+    let span = if interval >= QUIET_STEPS * dt {
+        quiet_span(first, interval, time + dt / 2.0)
+    } else {
+        None
+    };
+    *quiet = span.unwrap_or([f64::NAN; PULSE_MEMORY]);
+    pulse(volume, first, interval, time, dt)
+}
+
+/// A train whose events are fewer steps apart than this is counted at every step: a span
+/// would hold too few steps to pay for finding it.
+const QUIET_STEPS: f64 = 64.0;
+
+/// How many doubles `edge` tries, one by one, before it halves the distance.
+const EDGE_TRIES: usize = 4;
+
+/// The widest span around `t` over which the train counts the same events before each time
+/// as at `t`, or nearly so; None where the count is not finite.
+fn quiet_span(first: f64, interval: f64, t: f64) -> Option<[f64; PULSE_MEMORY]> {
+    let finite = first.is_finite() && interval.is_finite() && t.is_finite();
+    if !(finite && interval > 0.0) {
+        return None;
+    }
+    let count_at = |x: f64| events_before(x, first, interval);
+    let count = count_at(t);
+    if !count.is_finite() {
+        return None;
+    }
+    let same = |x: f64| count_at(x) == count;
+    // The events the count lies between; their computed times may round past the span's
+    // ends, or even past `t`.
+    let from = match count {
+        0.0 => f64::NEG_INFINITY,
+        _ => (first + (count - 1.0) * interval).min(t),
+    };
+    let to = (first + count * interval).max(t);
+    Some([first, interval, edge(t, from, same), edge(t, to, same)])
+}
+
+/// The double nearest `candidate`, from `inside` toward it, that is `same` as `inside`:
+/// `same` holds on an interval of the doubles (`events_before` never decreases in time), so
+/// the answer is `candidate` itself, one of the few doubles before it, or found by halving
+/// the doubles between (where a unit of the count is below their spacing: 64 halvings at
+/// most).
+fn edge(inside: f64, candidate: f64, same: impl Fn(f64) -> bool) -> f64 {
+    let toward_inside = if candidate < inside {
+        f64::next_up
+    } else {
+        f64::next_down
+    };
+    let mut outside = candidate;
+    let mut x = candidate;
+    for _ in 0..EDGE_TRIES {
+        if same(x) {
+            return x;
+        }
+        outside = x;
+        x = toward_inside(x);
+    }
+    let (mut inside, mut outside) = (order_key(inside), order_key(outside));
+    while inside.abs_diff(outside) > 1 {
+        let middle = inside.midpoint(outside);
+        if same(from_order_key(middle)) {
+            inside = middle;
+        } else {
+            outside = middle;
+        }
+    }
+    from_order_key(inside)
+}
+
+/// A key for each double that orders as the doubles do (-0 just below +0).
+fn order_key(x: f64) -> u64 {
+    let bits = x.to_bits();
+    if bits >> 63 == 1 {
+        !bits
+    } else {
+        bits | 1 << 63
+    }
+}
+
+fn from_order_key(key: u64) -> f64 {
+    f64::from_bits(if key >> 63 == 1 {
+        key & !(1 << 63)
+    } else {
+        !key
+    })
+}
+
 /// MIN and MAX of two values; a NaN argument gives NaN (and stops the run), where
 /// `f64::min` would quietly return the other argument.
 pub fn min(a: f64, b: f64) -> f64 {
@@ -177,5 +302,181 @@ mod tests {
         assert_eq!(singles, 1);
         // interval below dt: events in one step add up
         assert_eq!(pulse(1.0, 0.0, 0.25, 1.0, 1.0), 4.0);
+    }
+
+    /// A run of `pulse_train` over the grid `start + n*dt`, against `pulse` bit for bit; how
+    /// many steps it counted events at.
+    fn train_against_pulse(first: f64, interval: f64, start: f64, dt: f64, steps: u64) -> u64 {
+        let mut quiet = [0.0; PULSE_MEMORY];
+        let mut counted = 0;
+        for n in 0..steps {
+            let time = start + n as f64 * dt;
+            let volume = || {
+                counted += 1;
+                0.7
+            };
+            let train = pulse_train(volume, first, interval, time, dt, &mut quiet);
+            let plain = pulse(0.7, first, interval, time, dt);
+            assert_eq!(
+                train.to_bits(),
+                plain.to_bits(),
+                "first {first}, interval {interval}, dt {dt}, step {n}"
+            );
+        }
+        counted
+    }
+
+    #[test]
+    fn pulse_train_is_pulse_and_counts_only_near_events() {
+        // 60 + 160k on a grid of 0.01: the train counts near each event, not every step.
+        assert!(train_against_pulse(60.0, 160.0, 0.0, 0.01, 100_000) <= 8);
+        // Events every step or more often, a single event, events before the start.
+        let trains = [
+            (0.0, 0.01, 0.01),
+            (0.3, 0.003, 0.01),
+            (1.1, 0.0, 0.25),
+            (-5.0, 0.7, 0.1),
+            (1e6, 1e-3, 1e-4),
+            (0.1, 1e300, 0.5),
+            (0.05, 0.1, 0.1),
+            (-92.33780436241264, 30.484350153354264, 0.25),
+        ];
+        for (first, interval, dt) in trains {
+            train_against_pulse(first, interval, -1.0, dt, 20_000);
+        }
+        // Times of every magnitude and odd grids: one step from each event and on it.
+        let mut seed = 7_u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..300 {
+            let dt = 10f64.powf(-4.0 + 4.0 * next());
+            let interval = dt * 10f64.powf(-1.0 + 3.0 * next());
+            let first = 1e3 * (next() - 0.5);
+            let start = first - 10.0 * dt + 1e4 * next() * dt;
+            train_against_pulse(first, interval, start, dt, 2_000);
+        }
+    }
+
+    #[test]
+    fn quiet_span_reaches_where_the_count_changes() {
+        // Events at 0, 1, 2, 3: three lie before every time after 2 up to 3 itself.
+        assert_eq!(
+            quiet_span(0.0, 1.0, 2.5),
+            Some([0.0, 1.0, 2f64.next_up(), 3.0])
+        );
+        assert_eq!(
+            quiet_span(60.0, 160.0, 10.0),
+            Some([60.0, 160.0, f64::NEG_INFINITY, 60.0])
+        );
+        // No span for a single event, nor for a count past the doubles.
+        assert_eq!(quiet_span(0.0, 0.0, 1.0), None);
+        assert_eq!(quiet_span(0.0, 1e-300, 1e300), None);
+        // Event times that round (0.1 is no double), and counts whose unit is below the
+        // spacing of the doubles near `t - first`. Where an event's computed time counts
+        // outside the span, the span ends exactly where the count changes: a few doubles
+        // from it (the first), or many (the last four: 10^6, 65, 2048, 65).
+        let trains = [
+            (0.05, 0.1, 0.35, [true, true]),
+            (-3.0, 1.0 / 3.0, 7.77, [true, false]),
+            (0.0, 0.01, 1234.5678, [true, false]),
+            (60.0, 160.0, 1e5 + 0.1, [true, false]),
+            (1.0, 3e-16, 7.77, [false, false]),
+            (1e9, 1e-8, 1e9 + 0.5, [false, false]),
+            (-1e10, 1.0, 0.5, [true, false]),
+            (
+                -92.33780436241264,
+                30.484350153354264,
+                -18.811577945775227,
+                [true, true],
+            ),
+            (
+                -1104643.6081872992,
+                200.95670236437326,
+                330.0405568778515,
+                [false, true],
+            ),
+            (
+                -0.008338690214262647,
+                1.1008096940761306e-06,
+                -9.46041327162684e-05,
+                [false, true],
+            ),
+            // Counts past 2^53: the events' computed times may lie beyond `t`.
+            (
+                -5.320084018841797,
+                1.2201067245356567e-19,
+                91.26974380443295,
+                [false, false],
+            ),
+            (
+                8.844388961252871,
+                7.766121792128345e-18,
+                108.33630032411945,
+                [false, false],
+            ),
+        ];
+        for (first, interval, t, exact) in trains {
+            let count = |x| events_before(x, first, interval);
+            let [.., from, to] = quiet_span(first, interval, t).expect("a span");
+            let case = format!("{first} {interval} {t}");
+            assert!(from <= t && t <= to, "{case}");
+            assert_eq!((count(from), count(to)), (count(t), count(t)), "{case}");
+            let past = [count(from.next_down()), count(to.next_up())];
+            for (past, exact) in past.into_iter().zip(exact) {
+                assert!(!exact || past != count(t), "{case}");
+            }
+        }
+    }
+
+    #[test]
+    fn order_keys_order_as_the_doubles() {
+        let xs = [
+            f64::NEG_INFINITY,
+            -1e300,
+            -1.0,
+            -5e-324,
+            -0.0,
+            0.0,
+            5e-324,
+            1.0,
+            f64::MAX,
+        ];
+        for pair in xs.windows(2) {
+            assert!(order_key(pair[0]) < order_key(pair[1]), "{pair:?}");
+        }
+        for x in xs {
+            assert_eq!(from_order_key(order_key(x)).to_bits(), x.to_bits());
+        }
+    }
+
+    #[test]
+    fn pulse_train_counts_a_step_that_reaches_before_its_span() {
+        // Events at 0, 1, 2, ...: the span after 2 does not hold the step [1.75, 2.25).
+        let mut quiet = quiet_span(0.0, 1.0, 2.5).expect("a span");
+        assert_eq!(pulse_train(|| 1.0, 0.0, 1.0, 2.0, 0.5, &mut quiet), 2.0);
+    }
+
+    #[test]
+    fn pulse_train_span_holds_only_its_own_train() {
+        // Within the span of events at 0, 1, 2, ..., a train that starts at 0.3 or fires
+        // every 0.4 has an event at 2.3 or 2.4.
+        let span = quiet_span(0.0, 1.0, 2.5).expect("a span");
+        for (first, interval) in [(0.3, 1.0), (0.0, 0.4)] {
+            let mut quiet = span;
+            assert_eq!(
+                pulse_train(|| 1.0, first, interval, 2.5, 0.5, &mut quiet),
+                2.0
+            );
+        }
+    }
+
+    #[test]
+    fn pulse_train_memory_of_zeros_holds_no_step() {
+        let mut quiet = [0.0; PULSE_MEMORY];
+        assert_eq!(pulse_train(|| 1.0, 0.0, 0.0, 0.0, 1.0, &mut quiet), 1.0);
     }
 }

@@ -125,6 +125,7 @@ pub enum CompiledKind {
         volume: Code,
         first: Code,
         interval: Code,
+        memory: usize,
     },
     Derivn {
         arg: Code,
@@ -192,10 +193,12 @@ pub fn compile_op(tree: &Tree, op: &Op) -> CompiledOp {
             volume,
             first,
             interval,
+            memory,
         } => CompiledKind::Pulse {
             volume: c(volume),
             first: c(first),
             interval: c(interval),
+            memory: memory as usize,
         },
         OpKind::Derivn { arg, order, memory } => CompiledKind::Derivn {
             arg: c(arg),

@@ -3,8 +3,8 @@
 use super::compile::{Tree, compile};
 use super::inline::{Inlined, Programs, inline};
 use super::*;
-use crate::builtins::Builtin;
 use crate::builtins::graph::Table;
+use crate::builtins::{self, Builtin};
 use crate::diagnostic::Diagnostic;
 use crate::model::{Expr, Model, Ref, Reserved, VarKind};
 use crate::syntax::ast::{BinaryOp, UnaryOp};
@@ -508,6 +508,7 @@ impl Lowerer<'_> {
             let (len, steps) = match hidden.function {
                 Builtin::Derivn => (hidden.order, 0),
                 Builtin::Previous | Builtin::Initial => (1, 0),
+                Builtin::Pulse => (builtins::PULSE_MEMORY as u32, 0),
                 Builtin::DelayPpl => match self.pipeline_steps(hidden, dt) {
                     Ok(steps) => {
                         let steps = steps.min(run_steps + 1);
@@ -635,6 +636,7 @@ impl Lowerer<'_> {
                         volume: args[0],
                         first: args[1],
                         interval: args[2],
+                        memory: offset,
                     },
                     Builtin::Random | Builtin::Normal => OpKind::Noise {
                         normal: hidden.function == Builtin::Normal,

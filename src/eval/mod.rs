@@ -189,10 +189,12 @@ pub struct Op {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum OpKind {
     Eval(Arg),
+    /// `memory` is the offset of the train's quiet span (`builtins::pulse_train`).
     Pulse {
         volume: Arg,
         first: Arg,
         interval: Arg,
+        memory: u32,
     },
     /// `memory` is the offset of this call's `order` remembered differences.
     Derivn {
@@ -259,6 +261,7 @@ impl OpKind {
                 volume,
                 first,
                 interval,
+                ..
             } => (volume, Some(first), Some(interval)),
         };
         [Some(a), b, c].into_iter().flatten()

@@ -30,12 +30,16 @@ impl Memory<'_> {
                 volume,
                 first,
                 interval,
-            } => builtins::pulse(
-                volume.eval(values),
+                memory,
+            } => builtins::pulse_train(
+                || volume.eval(values),
                 first.eval(values),
                 interval.eval(values),
                 values[TIME_SLOT as usize],
                 self.dt,
+                self.history[*memory..][..builtins::PULSE_MEMORY]
+                    .as_mut_array()
+                    .expect("a pulse train's memory"),
             ),
             CompiledKind::Derivn { arg, order, memory } => {
                 let x = arg.eval(values);
@@ -132,6 +136,12 @@ impl Simulation<'_> {
 /// The `memory.len()`-th backward difference of `x` at step `n`, remembering this step's
 /// differences of every lower order in `memory`. Order k is 0 until k steps have passed.
 fn backward_difference(x: f64, memory: &mut [f64], n: u64, dt: f64) -> f64 {
+    // The first difference, the usual case, apart: the loop's setup cost 5 instructions a step.
+    if let [previous] = memory {
+        let difference = if n > 0 { (x - *previous) / dt } else { 0.0 };
+        *previous = x;
+        return difference;
+    }
     let mut difference = x;
     for (k, previous) in memory.iter_mut().enumerate() {
         let next = if n > k as u64 {
