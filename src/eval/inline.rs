@@ -29,7 +29,7 @@ pub struct Inlined {
     pub into_rates: Vec<Op>,
     /// The rates as the step loop computes them: a level's rate that was an auxiliary read by
     /// nothing else is that auxiliary's equation, when it is a product of two slots or a copy
-    /// that reads no level (see `fold_rates`).
+    /// (see `fold_rates`).
     pub rates: Vec<Arg>,
 }
 
@@ -224,8 +224,10 @@ fn grouped(nodes: &[Node], ops: Vec<Op>, slots: usize) -> Vec<Op> {
 
 /// The rates with each auxiliary that only a rate reads folded in, when every rate is a slot
 /// (so that the step loop computes all of them in place, `SlotRates`) and the folded
-/// equation is a product of two slots or a slot, reading no level (so that Euler still
-/// updates the levels in place). The rate computes the same product the auxiliary did.
+/// equation is a product of two slots that are not levels, or a slot: a level only where
+/// the auxiliary copies it and nothing was folded into it, so that the copies of levels are
+/// exactly the folded auxiliaries that read levels (which Euler's update in place orders
+/// first). The rate computes the same product or copy the auxiliary did.
 fn fold_rates(
     nodes: &[Node],
     programs: &Programs,
@@ -237,22 +239,24 @@ fn fold_rates(
     let Some(slots) = slots else {
         return programs.rates.to_vec();
     };
-    let simple = |a: Arg| {
-        let (x, y) = match a.is_node().then(|| nodes[a.index()]) {
-            None => (a, a),
-            Some(Node::Mul(x, y)) => (x, y),
-            Some(_) => return false,
-        };
-        let not_level = |s: Arg| {
-            s.as_slot()
-                .is_some_and(|s| !programs.levels.contains(&(s as usize)))
-        };
-        not_level(x) && not_level(y)
+    let mut took_in = vec![false; programs.slots];
+    for into in folded_into.iter() {
+        if let Some(Into::Aux(reader)) = *into {
+            took_in[reader] = true;
+        }
+    }
+    let is_level = |s: Slot| programs.levels.contains(&(s as usize));
+    let simple = |a: Arg, took_in: bool| match a.is_node().then(|| nodes[a.index()]) {
+        None => a.as_slot().is_some_and(|x| !took_in || !is_level(x)),
+        Some(Node::Mul(x, y)) => [x, y]
+            .iter()
+            .all(|s| s.as_slot().is_some_and(|s| !is_level(s))),
+        Some(_) => false,
     };
     let mut fold = |s: Slot| {
         let s = s as usize;
         let only = (readers.get(s) == Some(&1)).then(|| equation[s]).flatten();
-        let a = only.filter(|&a| simple(a))?;
+        let a = only.filter(|&a| simple(a, took_in[s]))?;
         folded_into[s] = Some(Into::Rate);
         Some(a)
     };

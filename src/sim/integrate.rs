@@ -24,7 +24,7 @@ impl Simulation<'_> {
     /// Advances the levels from step `n` to `n + 1`; the auxiliaries of step `n` are current.
     pub(super) fn advance(&mut self, n: u64) -> Result<(), RunError> {
         let levels = self.program.first_level..self.program.first_level + self.program.level_count;
-        if self.method == Method::Euler && self.program.rates_read_no_level {
+        if self.method == Method::Euler && self.program.euler_in_place {
             return self.euler_in_place(levels, n);
         }
         self.advance_by_method(levels, n)
@@ -147,9 +147,10 @@ impl Simulation<'_> {
         }
     }
 
-    /// Euler's step when no rate reads a level: each level adds its rate in place, with no
-    /// copy of the rates, and one check of the new levels finds any rate that was not finite
-    /// (a finite level plus a rate that is not finite is not finite either).
+    /// Euler's step when no rate reads a level, or the rates that copy levels can go first
+    /// (`SlotRates::in_place`): each level adds its rate in place, with no copy of the rates,
+    /// and one check of the new levels finds any rate that was not finite (a finite level
+    /// plus a rate that is not finite is not finite either).
     fn euler_in_place(&mut self, levels: std::ops::Range<usize>, n: u64) -> Result<(), RunError> {
         self.evaluations += 1;
         let dt = self.grid.dt;
@@ -166,10 +167,29 @@ impl Simulation<'_> {
         if finite {
             return Ok(());
         }
-        // The rates read no level, so evaluating them again gives the same values: the
-        // general path names the first that is not finite, else a level overflowed.
-        self.rates(0)?;
+        self.failed_in_place()?;
         self.check_levels(levels, n + 1)
+    }
+
+    /// Names the first rate of the Euler step just taken in place that was not finite. A
+    /// rate that copies a level was finite: it read the level before it moved, and every
+    /// level is checked at every step, the first included. The others read no level, so
+    /// that computing them again, with the auxiliaries folded into them, gives the values
+    /// the step used.
+    fn failed_in_place(&mut self) -> Result<(), RunError> {
+        eval_each(&self.program.into_rates_in_place, &mut self.values)
+            .map_err(|e| self.failed(e))?;
+        let copies_level = self.program.slot_rates.as_ref().map(|r| &r.copies_level);
+        for (i, (code, var)) in self.program.rates.iter().enumerate() {
+            if copies_level.is_some_and(|copies| copies[i]) {
+                continue;
+            }
+            let rate = code.eval(&self.values);
+            if !rate.is_finite() {
+                return Err(self.not_finite(*var, Quantity::Rate, rate));
+            }
+        }
+        Ok(())
     }
 
     /// Checks the levels just computed for step `n`; the loop sets TIME to step `n` itself.
@@ -193,17 +213,24 @@ impl Simulation<'_> {
 /// a product that only the rate reads into it): Euler then costs a few loads, a multiply-add
 /// and a store per level, with no call.
 pub(super) struct SlotRates {
-    /// (level, rate) for a rate that is a slot.
+    /// (level, rate) for a rate that is a slot, those that copy a level first.
     copies: Vec<(usize, usize)>,
     /// (level, x, y) for a rate `x*y`.
     products: Vec<(usize, usize, usize)>,
     first_level: usize,
     reach: Reach,
+    /// Whether Euler may update the levels in place, in the order above: no product reads a
+    /// level, and no copy of a level copies one that such a copy updates. Each copy of a
+    /// level then reads it before it moves.
+    pub(super) in_place: bool,
+    /// By level: whether its rate copies a level.
+    pub(super) copies_level: Vec<bool>,
 }
 
 impl SlotRates {
     pub(super) fn new(lowered: &Lowered) -> Option<SlotRates> {
         let first_level = lowered.layout.first_level;
+        let levels = first_level..first_level + lowered.layout.level_count;
         let (mut copies, mut products) = (Vec::new(), Vec::new());
         for (i, &rate) in lowered.inlined.rates.iter().enumerate() {
             let level = first_level + i;
@@ -217,6 +244,21 @@ impl SlotRates {
                 },
             }
         }
+        let copies_level: Vec<bool> = lowered
+            .inlined
+            .rates
+            .iter()
+            .map(|rate| {
+                rate.as_slot()
+                    .is_some_and(|r| levels.contains(&(r as usize)))
+            })
+            .collect();
+        copies.sort_by_key(|&(level, _)| !copies_level[level - first_level]);
+        let copied = |s: usize| levels.contains(&s) && copies_level[s - first_level];
+        let in_place = products
+            .iter()
+            .all(|&(_, x, y)| !levels.contains(&x) && !levels.contains(&y))
+            && copies.iter().all(|&(_, r)| !copied(r));
         let copied = copies.iter().flat_map(|&(level, r)| [level, r]);
         let multiplied = products.iter().flat_map(|&(level, x, y)| [level, x, y]);
         Some(SlotRates {
@@ -224,6 +266,8 @@ impl SlotRates {
             copies,
             products,
             first_level,
+            in_place,
+            copies_level,
         })
     }
 
@@ -246,8 +290,8 @@ impl SlotRates {
         check == 0.0
     }
 
-    /// `level += dt * rate` for each level (in place: the caller knows that no rate reads a
-    /// level); whether every new level is finite (as in `all_finite`, summed on the way).
+    /// `level += dt * rate` for each level, in place (the caller knows that `in_place`
+    /// holds); whether every new level is finite (as in `all_finite`, summed on the way).
     pub(super) fn euler(&self, values: &mut [f64], dt: f64) -> bool {
         let mut values = self.reach.check_mut(values);
         let mut check = 0.0;

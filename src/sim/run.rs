@@ -101,13 +101,16 @@ pub(super) struct Program {
     pub(super) rates: Vec<(Code, VarId)>,
     pub(super) first_level: usize,
     pub(super) level_count: usize,
-    /// Whether every rate reads only slots that are not levels, so that Euler can update the
-    /// levels in place.
-    pub(super) rates_read_no_level: bool,
+    /// Whether Euler can update the levels in place: every rate reads only slots that are
+    /// not levels, or the rates are slots and products that can (`SlotRates::in_place`).
+    pub(super) euler_in_place: bool,
     /// The rates when each is one slot (flows written `dt*AUX`) or a product folded in.
     pub(super) slot_rates: Option<SlotRates>,
     /// The auxiliaries folded into the rates, in order: what names a rate that failed.
     pub(super) into_rates: Vec<CompiledOp>,
+    /// Those of them that read no level: Euler's update in place may have moved the levels
+    /// before it names a rate (the others copy levels, and cannot fail there).
+    pub(super) into_rates_in_place: Vec<CompiledOp>,
     /// The slot vector before the run: the lowered slots, then the scratch slots of sums.
     initial: Vec<f64>,
 }
@@ -148,14 +151,23 @@ impl Program {
                 .collect(),
             first_level: lowered.layout.first_level,
             level_count: lowered.layout.level_count,
-            rates_read_no_level: !inlined
-                .rates
-                .iter()
-                .any(|&rate| lowered.reads_any(rate, &levels)),
+            euler_in_place: match &slot_rates {
+                Some(rates) => rates.in_place,
+                None => !inlined
+                    .rates
+                    .iter()
+                    .any(|&rate| lowered.reads_any(rate, &levels)),
+            },
             slot_rates,
             into_rates: inlined
                 .into_rates
                 .iter()
+                .map(|op| compile_op(&tree, op))
+                .collect(),
+            into_rates_in_place: inlined
+                .into_rates
+                .iter()
+                .filter(|op| !op.kind.args().any(|a| lowered.reads_any(a, &levels)))
                 .map(|op| compile_op(&tree, op))
                 .collect(),
             initial: [&lowered.initial[..], scratch.values()].concat(),

@@ -37,6 +37,40 @@ fn euler_decay_matches_the_closed_form() {
     }
 }
 
+#[test]
+fn euler_rates_that_copy_levels_read_them_before_they_move() {
+    // A' = 1, B' = A, C' = B (directly and through an auxiliary): with dt = 1, Euler gives
+    // A = n, B = n(n-1)/2 and C = n(n-1)(n-2)/6, each rate taking the level of the step
+    // before, whatever the order in which the levels are updated.
+    let text = "
+settings stop = 10, dt = 1
+init C = 0
+flow C = +dt*B
+init B = 0
+flow B = +dt*A
+init A = 0
+flow A = +dt*1
+init D = 0
+flow D = +dt*DD
+aux DD = B
+";
+    let table = run(text);
+    for (n, ((b, c), d)) in column(&table, "B")
+        .iter()
+        .zip(column(&table, "C"))
+        .zip(column(&table, "D"))
+        .enumerate()
+    {
+        let n = n as f64;
+        assert_eq!(*b, n * (n - 1.0) / 2.0, "B at {n}");
+        assert_eq!(
+            (c, d),
+            (n * (n - 1.0) * (n - 2.0) / 6.0, c),
+            "C and D at {n}"
+        );
+    }
+}
+
 /// Error at t = 1 of dX/dt = -X, X(0) = 1, for a method and step.
 fn decay_error(method: Method, dt: f64) -> f64 {
     let request = RunRequest {
