@@ -61,7 +61,9 @@ pub const PULSE_MEMORY: usize = 4;
 /// `[TIME - dt/2, TIME + dt/2]` lies in it has no event and is 0 without counting (two
 /// divisions). The memory starts as zeros, which hold no step but one of no width. It
 /// returns what `pulse` does, bit for bit.
-// Inlined, and the counting kept out of line, so that a quiet step costs its comparisons.
+// Inlined into the step loop, with the finding of spans kept out of line: a train that
+// counts at every step (its events closer than `QUIET_STEPS`) costs 31 instructions a step
+// more than `pulse` alone, where a call out for the counting cost 42.
 #[inline(always)]
 pub fn pulse_train(
     volume: impl FnOnce() -> f64,
@@ -76,26 +78,13 @@ pub fn pulse_train(
     if first == quiet_first && interval == quiet_interval && from <= lo && hi <= to {
         return 0.0;
     }
-    count_pulse(volume(), first, interval, time, dt, quiet)
-}
-
-/// `pulse`, remembering the quiet span that the next steps are likely to fall in.
-#[inline(never)]
-fn count_pulse(
-    volume: f64,
-    first: f64,
-    interval: f64,
-    time: f64,
-    dt: f64,
-    quiet: &mut [f64; PULSE_MEMORY],
-) -> f64 {
     let span = if interval >= QUIET_STEPS * dt {
-        quiet_span(first, interval, time + dt / 2.0)
+        quiet_span(first, interval, hi)
     } else {
         None
     };
     *quiet = span.unwrap_or([f64::NAN; PULSE_MEMORY]);
-    pulse(volume, first, interval, time, dt)
+    pulse(volume(), first, interval, time, dt)
 }
 
 /// A train whose events are fewer steps apart than this is counted at every step: a span
@@ -107,6 +96,8 @@ const EDGE_TRIES: usize = 4;
 
 /// The widest span around `t` over which the train counts the same events before each time
 /// as at `t`, or nearly so; None where the count is not finite.
+// Out of line: it runs at a few steps an event, and inlined it would crowd the step loop.
+#[inline(never)]
 fn quiet_span(first: f64, interval: f64, t: f64) -> Option<[f64; PULSE_MEMORY]> {
     let finite = first.is_finite() && interval.is_finite() && t.is_finite();
     if !(finite && interval > 0.0) {
