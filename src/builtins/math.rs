@@ -59,11 +59,13 @@ pub const PULSE_MEMORY: usize = 4;
 /// PULSE with a memory: `quiet` keeps `[first, interval, from, to]`, a span of time over which
 /// the train `(first, interval)` counts the same number of events, so that a step whose
 /// `[TIME - dt/2, TIME + dt/2]` lies in it has no event and is 0 without counting (two
-/// divisions). The memory starts as zeros, which hold no step but one of no width. It
-/// returns what `pulse` does, bit for bit.
-// Inlined into the step loop, with the finding of spans kept out of line: a train that
-// counts at every step (its events closer than `QUIET_STEPS`) costs 31 instructions a step
-// more than `pulse` alone, where a call out for the counting cost 42.
+/// divisions). Without a span, `from` is NaN and `to` counts the steps the train has stayed
+/// the same: a span is looked for only once it has stayed `STEADY_STEPS`, or had one, so that
+/// a train whose arguments move with time does not look for one at every step and never use
+/// it. The memory starts as zeros, which hold no step but one of no width. It returns what
+/// `pulse` does, bit for bit.
+// Inlined into the step loop, with the finding of spans kept out of line: calling out for
+// the count made a train that counts at every step cost 11 instructions a step more.
 #[inline(always)]
 pub fn pulse_train(
     volume: impl FnOnce() -> f64,
@@ -75,17 +77,27 @@ pub fn pulse_train(
 ) -> f64 {
     let (lo, hi) = (time - dt / 2.0, time + dt / 2.0);
     let [quiet_first, quiet_interval, from, to] = *quiet;
-    if first == quiet_first && interval == quiet_interval && from <= lo && hi <= to {
+    let same_train = first == quiet_first && interval == quiet_interval;
+    if same_train && from <= lo && hi <= to {
         return 0.0;
     }
-    let span = if interval >= QUIET_STEPS * dt {
+    let steady = same_train && (!from.is_nan() || to >= STEADY_STEPS);
+    let span = if steady && interval >= QUIET_STEPS * dt {
         quiet_span(first, interval, hi)
     } else {
         None
     };
-    *quiet = span.unwrap_or([f64::NAN; PULSE_MEMORY]);
+    let stayed = if same_train && from.is_nan() {
+        to + 1.0
+    } else {
+        0.0
+    };
+    *quiet = span.unwrap_or([first, interval, f64::NAN, stayed]);
     pulse(volume(), first, interval, time, dt)
 }
+
+/// How many steps a train stays the same before it looks for a span.
+const STEADY_STEPS: f64 = 8.0;
 
 /// A train whose events are fewer steps apart than this is counted at every step: a span
 /// would hold too few steps to pay for finding it.
@@ -319,8 +331,9 @@ mod tests {
 
     #[test]
     fn pulse_train_is_pulse_and_counts_only_near_events() {
-        // 60 + 160k on a grid of 0.01: the train counts near each event, not every step.
-        assert!(train_against_pulse(60.0, 160.0, 0.0, 0.01, 100_000) <= 8);
+        // 60 + 160k on a grid of 0.01: the train counts at its first steps, until it has
+        // stayed the same for `STEADY_STEPS`, then near each event, not every step.
+        assert!(train_against_pulse(60.0, 160.0, 0.0, 0.01, 100_000) <= 16);
         // Events every step or more often, a single event, events before the start.
         let trains = [
             (0.0, 0.01, 0.01),
@@ -462,6 +475,26 @@ mod tests {
                 pulse_train(|| 1.0, first, interval, 2.5, 0.5, &mut quiet),
                 2.0
             );
+        }
+    }
+
+    #[test]
+    fn pulse_train_looks_for_a_span_when_the_train_stays() {
+        let mut quiet = [0.0; PULSE_MEMORY];
+        let mut step = |first, n: u32| {
+            pulse_train(|| 1.0, first, 160.0, f64::from(n) * 0.01, 0.01, &mut quiet);
+            quiet
+        };
+        // A new train counts the steps it stays the same, then finds a span.
+        for n in 0..=8 {
+            let [.., from, to] = step(60.0, n);
+            assert!(from.is_nan() && to == f64::from(n), "step {n}");
+        }
+        assert_eq!(step(60.0, 9), [60.0, 160.0, f64::NEG_INFINITY, 60.0]);
+        // A train that moves at every step never looks for one.
+        for n in 10..100 {
+            let [.., from, to] = step(f64::from(n), n);
+            assert!(from.is_nan() && to == 0.0, "step {n}");
         }
     }
 

@@ -134,8 +134,9 @@ impl Simulation<'_> {
         if finite {
             return Ok(());
         }
-        // A rate that an auxiliary was folded into fails as that auxiliary, which reads no
-        // level: it has the values it had when the step or stage computed the others.
+        // A rate that an auxiliary was folded into fails as that auxiliary. The levels have
+        // not moved since the step or stage computed the others, so the auxiliary, a copy of
+        // a level or reading none, has the values it had then.
         eval_each(&self.program.into_rates, &mut self.values).map_err(|e| self.failed(e))?;
         let k = &self.stages.k[into];
         match k.iter().position(|r| !r.is_finite()) {
