@@ -382,7 +382,7 @@ mod tests {
         // Event times that round (0.1 is no double), and counts whose unit is below the
         // spacing of the doubles near `t - first`. Where an event's computed time counts
         // outside the span, the span ends exactly where the count changes: a few doubles
-        // from it (the first), or many (the last four: 10^6, 65, 2048, 65).
+        // from it (the first), or many (10^6, 65, 2048 and 65 in the four from -1e10 on).
         let trains = [
             (0.05, 0.1, 0.35, [true, true]),
             (-3.0, 1.0 / 3.0, 7.77, [true, false]),

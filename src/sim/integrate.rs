@@ -255,11 +255,11 @@ impl SlotRates {
             })
             .collect();
         copies.sort_by_key(|&(level, _)| !copies_level[level - first_level]);
-        let copied = |s: usize| levels.contains(&s) && copies_level[s - first_level];
+        let copies_a_level = |s: usize| levels.contains(&s) && copies_level[s - first_level];
         let in_place = products
             .iter()
             .all(|&(_, x, y)| !levels.contains(&x) && !levels.contains(&y))
-            && copies.iter().all(|&(_, r)| !copied(r));
+            && copies.iter().all(|&(_, r)| !copies_a_level(r));
         let copied = copies.iter().flat_map(|&(level, r)| [level, r]);
         let multiplied = products.iter().flat_map(|&(level, x, y)| [level, x, y]);
         Some(SlotRates {
