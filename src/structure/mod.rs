@@ -5,9 +5,9 @@ pub mod loops;
 pub mod render;
 
 use crate::builtins::Builtin;
+use crate::eval::compile::Code;
 use crate::model::{Model, Ref, VarId, VarKind};
 use crate::sim::Simulation;
-use crate::sim::probe::Follower;
 use std::collections::BTreeMap;
 
 /// The sign of a link: of the partial derivative of the target's equation with respect to the
@@ -165,7 +165,8 @@ pub fn causal_graph(
             seen.entry((p.source(), *t)).or_default();
         }
     }
-    sim.run_sampling(&mut |sim| sample(sim, &paths, &mut seen))?;
+    let var_count = model.vars.len();
+    sim.run_sampling(&mut |sim| sample(sim, var_count, &paths, &mut seen))?;
     let keep = |v: VarId| consts || model.vars[v].kind != VarKind::Const;
     let links: Vec<Link> = seen
         .into_iter()
@@ -183,23 +184,30 @@ pub fn causal_graph(
 /// Records the sign of every link's partial derivative at the simulation's current state.
 fn sample(
     sim: &Simulation,
+    var_count: usize,
     paths: &[(VarId, Vec<Path>)],
     seen: &mut BTreeMap<(VarId, VarId), Seen>,
 ) {
-    let equations = sim.equations();
-    let followers = sim.followers();
+    // Indexed once per sample: a search per target made a large listing's graph quadratic.
+    let mut equations = vec![None; var_count];
+    for equation in sim.equations() {
+        equations[equation.var] = Some(equation.code);
+    }
+    let followers: BTreeMap<usize, &Code> = sim
+        .followers()
+        .into_iter()
+        .map(|f| (f.slot, f.argument))
+        .collect();
     let mut state = sim.state().to_vec();
     for (target, ps) in paths {
-        let Some(equation) = equations.iter().find(|e| e.var == *target) else {
+        let Some(code) = equations[*target] else {
             continue;
         };
         for path in ps {
             let sign = match *path {
-                Path::Direct(source) => {
-                    slope(&mut state, sim.slot_of(source), |s| equation.code.eval(s))
-                }
+                Path::Direct(source) => slope(&mut state, sim.slot_of(source), |s| code.eval(s)),
                 Path::Through(source, slot) => {
-                    let outer = slope(&mut state, slot, |s| equation.code.eval(s));
+                    let outer = slope(&mut state, slot, |s| code.eval(s));
                     let inner = follower_slope(&followers, slot, &mut state, sim.slot_of(source))
                         .unwrap_or(1.0);
                     outer * inner
@@ -218,13 +226,13 @@ fn sample(
 /// How a hidden state's first argument moves with `source` (PREVIOUS and DELAYPPL record
 /// their input as is: +).
 fn follower_slope(
-    followers: &[Follower],
+    followers: &BTreeMap<usize, &Code>,
     slot: usize,
     state: &mut [f64],
     source: usize,
 ) -> Option<f64> {
-    let follower = followers.iter().find(|f| f.slot == slot)?;
-    Some(slope(state, source, |s| follower.argument.eval(s)))
+    let argument = followers.get(&slot)?;
+    Some(slope(state, source, |s| argument.eval(s)))
 }
 
 /// The sign (as -1, 0 or 1) of d f / d state[slot] by central differences.
