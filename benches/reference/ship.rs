@@ -110,6 +110,9 @@ pub fn simulate(
             n as f64 * dt
         }
     };
+    // stockflow compares t0 with the end of the step's window computed from the grid,
+    // (n + 1/2)/m; TIME + dt/2 is the same test except for an event that lies exactly on a
+    // window's end, which none of this model's (whole-numbered times) does.
     let step = |h: f64, t0: f64, t: f64| if t + dt / 2.0 > t0 { h } else { 0.0 };
     let (mut alfa11, mut beta, mut omega, mut psi, mut te11, mut u31, mut u33) =
         (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);

@@ -21,14 +21,21 @@ pub fn xidz(a: f64, b: f64, x: f64) -> f64 {
     if b == 0.0 { x } else { a / b }
 }
 
-/// Whether an event at `t0` has happened by the step at `time`, with half a step of tolerance
-/// so that event times on the dt grid never fall to rounding.
-pub fn reached(time: f64, dt: f64, t0: f64) -> bool {
-    time + dt / 2.0 > t0
+/// The span of time a step stands for, `[from, to)`: from half a step before its TIME to half
+/// a step after, the ends computed from the step's number on the grid (`TimeGrid::window`)
+/// rather than from TIME and dt, so that each step's `to` is the next step's `from`: the
+/// windows tile the time line, and an event lies in exactly one of them, whatever the
+/// rounding of the grid's times.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Window {
+    pub from: f64,
+    pub to: f64,
 }
 
-pub fn step(height: f64, t0: f64, time: f64, dt: f64) -> f64 {
-    if reached(time, dt, t0) { height } else { 0.0 }
+/// `height` once an event at `t0` has happened by the step whose window ends at `edge`: in
+/// that window or before it. STEP and PULSE thus put an event on the same step.
+pub fn step(height: f64, t0: f64, edge: f64) -> f64 {
+    if t0 < edge { height } else { 0.0 }
 }
 
 /// 0 up to `t0`, then `slope*(TIME - t0)`; continuous, so it needs no tolerance.
@@ -36,10 +43,10 @@ pub fn ramp(slope: f64, t0: f64, time: f64) -> f64 {
     if time > t0 { slope * (time - t0) } else { 0.0 }
 }
 
-/// `volume/dt` for each event `first + k*interval` in `[TIME - dt/2, TIME + dt/2)`.
+/// `volume/dt` for each event `first + k*interval` in the step's window.
 /// An interval of 0 means a single event at `first`; several events in one step add up.
-pub fn pulse(volume: f64, first: f64, interval: f64, time: f64, dt: f64) -> f64 {
-    let (lo, hi) = (time - dt / 2.0, time + dt / 2.0);
+pub fn pulse(volume: f64, first: f64, interval: f64, window: Window, dt: f64) -> f64 {
+    let Window { from: lo, to: hi } = window;
     let events = if interval > 0.0 {
         events_before(hi, first, interval) - events_before(lo, first, interval)
     } else {
@@ -58,7 +65,7 @@ pub const PULSE_MEMORY: usize = 4;
 
 /// PULSE with a memory: `quiet` keeps `[first, interval, from, to]`, a span of time over which
 /// the train `(first, interval)` counts the same number of events, so that a step whose
-/// `[TIME - dt/2, TIME + dt/2]` lies in it has no event and is 0 without counting (two
+/// window lies in it has no event and is 0 without counting (two
 /// divisions). Without a span, `from` is NaN and `to` counts the steps the train has stayed
 /// the same: a span is looked for only once it has stayed `STEADY_STEPS`, or had one, so that
 /// a train whose arguments move with time does not look for one at every step and never use
@@ -71,11 +78,11 @@ pub fn pulse_train(
     volume: impl FnOnce() -> f64,
     first: f64,
     interval: f64,
-    time: f64,
+    window: Window,
     dt: f64,
     quiet: &mut [f64; PULSE_MEMORY],
 ) -> f64 {
-    let (lo, hi) = (time - dt / 2.0, time + dt / 2.0);
+    let Window { from: lo, to: hi } = window;
     let [quiet_first, quiet_interval, from, to] = *quiet;
     let same_train = first == quiet_first && interval == quiet_interval;
     if same_train && from <= lo && hi <= to {
@@ -93,7 +100,7 @@ pub fn pulse_train(
         0.0
     };
     *quiet = span.unwrap_or([first, interval, f64::NAN, stayed]);
-    pulse(volume(), first, interval, time, dt)
+    pulse(volume(), first, interval, window, dt)
 }
 
 /// How many steps a train stays the same before it looks for a span.
@@ -226,6 +233,15 @@ fn ceil_of_positive(x: f64) -> f64 {
 mod tests {
     use super::*;
 
+    /// The window of a step at `time` as TIME ± dt/2: the grid computes its ends from the
+    /// step's number instead (`TimeGrid::window`), which these tests of counting need not.
+    fn around(time: f64, dt: f64) -> Window {
+        Window {
+            from: time - dt / 2.0,
+            to: time + dt / 2.0,
+        }
+    }
+
     #[test]
     fn ceiling_of_positive_numbers_is_ceil() {
         let mut x = 1e-300_f64;
@@ -273,12 +289,41 @@ mod tests {
     #[test]
     fn step_fires_half_a_step_early_at_most() {
         let dt = 0.1;
+        let edge = |time: f64| around(time, dt).to;
         // t0 on the grid: fires exactly at t0, even if 2.0 came out as 1.9999999999.
-        assert_eq!(step(5.0, 2.0, 1.9, dt), 0.0);
-        assert_eq!(step(5.0, 2.0, 1.999_999_999, dt), 5.0);
-        // t0 off the grid (2.03): first step whose TIME + dt/2 passes it is 2.0.
-        assert_eq!(step(5.0, 2.03, 1.9, dt), 0.0);
-        assert_eq!(step(5.0, 2.03, 2.0, dt), 5.0);
+        assert_eq!(step(5.0, 2.0, edge(1.9)), 0.0);
+        assert_eq!(step(5.0, 2.0, edge(1.999_999_999)), 5.0);
+        // t0 off the grid (2.03): first step whose window passes it is 2.0's.
+        assert_eq!(step(5.0, 2.03, edge(1.9)), 0.0);
+        assert_eq!(step(5.0, 2.03, edge(2.0)), 5.0);
+        // t0 on a window's end belongs to the next step, as a PULSE's event does.
+        assert_eq!(step(5.0, 2.05, 2.05), 0.0);
+        assert_eq!(
+            pulse(
+                1.0,
+                2.05,
+                0.0,
+                Window {
+                    from: 1.95,
+                    to: 2.05
+                },
+                dt
+            ),
+            0.0
+        );
+        assert_eq!(
+            pulse(
+                1.0,
+                2.05,
+                0.0,
+                Window {
+                    from: 2.05,
+                    to: 2.15
+                },
+                dt
+            ),
+            10.0
+        );
     }
 
     #[test]
@@ -293,18 +338,18 @@ mod tests {
         let dt = 0.25;
         let fired: Vec<f64> = (0..40)
             .map(|n| n as f64 * dt)
-            .filter(|&t| pulse(1.0, 1.1, 3.0, t, dt) != 0.0)
+            .filter(|&t| pulse(1.0, 1.1, 3.0, around(t, dt), dt) != 0.0)
             .collect();
         // events at 1.1, 4.1, 7.1: nearest grid points within dt/2 are 1.0, 4.0, 7.0
         assert_eq!(fired, vec![1.0, 4.0, 7.0]);
-        assert_eq!(pulse(1.0, 1.1, 3.0, 1.0, dt), 4.0);
+        assert_eq!(pulse(1.0, 1.1, 3.0, around(1.0, dt), dt), 4.0);
         // interval 0: a single event
         let singles = (0..40)
-            .filter(|&n| pulse(2.0, 1.1, 0.0, n as f64 * dt, dt) != 0.0)
+            .filter(|&n| pulse(2.0, 1.1, 0.0, around(n as f64 * dt, dt), dt) != 0.0)
             .count();
         assert_eq!(singles, 1);
         // interval below dt: events in one step add up
-        assert_eq!(pulse(1.0, 0.0, 0.25, 1.0, 1.0), 4.0);
+        assert_eq!(pulse(1.0, 0.0, 0.25, around(1.0, 1.0), 1.0), 4.0);
     }
 
     /// A run of `pulse_train` over the grid `start + n*dt`, against `pulse` bit for bit; how
@@ -318,8 +363,8 @@ mod tests {
                 counted += 1;
                 0.7
             };
-            let train = pulse_train(volume, first, interval, time, dt, &mut quiet);
-            let plain = pulse(0.7, first, interval, time, dt);
+            let train = pulse_train(volume, first, interval, around(time, dt), dt, &mut quiet);
+            let plain = pulse(0.7, first, interval, around(time, dt), dt);
             assert_eq!(
                 train.to_bits(),
                 plain.to_bits(),
@@ -461,7 +506,10 @@ mod tests {
     fn pulse_train_counts_a_step_that_reaches_before_its_span() {
         // Events at 0, 1, 2, ...: the span after 2 does not hold the step [1.75, 2.25).
         let mut quiet = quiet_span(0.0, 1.0, 2.5).expect("a span");
-        assert_eq!(pulse_train(|| 1.0, 0.0, 1.0, 2.0, 0.5, &mut quiet), 2.0);
+        assert_eq!(
+            pulse_train(|| 1.0, 0.0, 1.0, around(2.0, 0.5), 0.5, &mut quiet),
+            2.0
+        );
     }
 
     #[test]
@@ -472,7 +520,7 @@ mod tests {
         for (first, interval) in [(0.3, 1.0), (0.0, 0.4)] {
             let mut quiet = span;
             assert_eq!(
-                pulse_train(|| 1.0, first, interval, 2.5, 0.5, &mut quiet),
+                pulse_train(|| 1.0, first, interval, around(2.5, 0.5), 0.5, &mut quiet),
                 2.0
             );
         }
@@ -482,7 +530,14 @@ mod tests {
     fn pulse_train_looks_for_a_span_when_the_train_stays() {
         let mut quiet = [0.0; PULSE_MEMORY];
         let mut step = |first, n: u32| {
-            pulse_train(|| 1.0, first, 160.0, f64::from(n) * 0.01, 0.01, &mut quiet);
+            pulse_train(
+                || 1.0,
+                first,
+                160.0,
+                around(f64::from(n) * 0.01, 0.01),
+                0.01,
+                &mut quiet,
+            );
             quiet
         };
         // A new train counts the steps it stays the same, then finds a span.
@@ -501,6 +556,9 @@ mod tests {
     #[test]
     fn pulse_train_memory_of_zeros_holds_no_step() {
         let mut quiet = [0.0; PULSE_MEMORY];
-        assert_eq!(pulse_train(|| 1.0, 0.0, 0.0, 0.0, 1.0, &mut quiet), 1.0);
+        assert_eq!(
+            pulse_train(|| 1.0, 0.0, 0.0, around(0.0, 1.0), 1.0, &mut quiet),
+            1.0
+        );
     }
 }

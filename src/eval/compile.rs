@@ -6,7 +6,7 @@
 //! registers, and a slot operand is a plain load with no dispatch.
 
 use super::slots::{Checked, Reach};
-use super::{Arg, Commit, Constants, DT_SLOT, Node, Op, OpKind, TIME_SLOT};
+use super::{Arg, Commit, Constants, EDGE_SLOT, Node, Op, OpKind, Slot, TIME_SLOT};
 use crate::builtins;
 use crate::builtins::graph::Table;
 use crate::model::VarId;
@@ -547,17 +547,14 @@ impl SumTerm for SignedProduct {
 
 impl SumTerm for SignedStep {
     fn reach(self) -> Reach {
-        Reach::of([self.1, self.2]).join(clock())
+        Reach::of([self.1, self.2, EDGE_SLOT as usize])
     }
 
     #[inline(always)]
     unsafe fn value(self, v: Checked) -> f64 {
         let SignedStep(sign, h, t0) = self;
-        // SAFETY: the caller checked `v` against the reach of `h`, `t0` and the clock.
-        unsafe {
-            let (time, dt) = (v.load(TIME_SLOT as usize), v.load(DT_SLOT as usize));
-            sign * builtins::step(v.load(h), v.load(t0), time, dt)
-        }
+        // SAFETY: the caller checked `v` against the reach of `h`, `t0` and the edge.
+        unsafe { sign * builtins::step(v.load(h), v.load(t0), v.load(EDGE_SLOT as usize)) }
     }
 }
 
@@ -579,11 +576,6 @@ impl<T: SumTerm> SumTerm for Mixed<T> {
             }
         }
     }
-}
-
-/// The reach of code that reads TIME and DT.
-fn clock() -> Reach {
-    Reach::of([TIME_SLOT as usize, DT_SLOT as usize])
 }
 
 /// `v[scale] * Σ terms`, added left to right from -0 (the identity of `+`, so the first term
@@ -738,35 +730,30 @@ fn closure(tree: &Tree, node: &Node) -> Closure {
             let table = tree.tables[table as usize].clone();
             unary(tree, x, move |x| table.step(x))
         }
-        Node::Step(h, t0) => time_function(tree, h, t0, builtins::step),
-        Node::Ramp(slope, t0) => time_function(tree, slope, t0, |slope, t0, time, _| {
-            builtins::ramp(slope, t0, time)
-        }),
+        Node::Step(h, t0) => time_function(tree, h, t0, EDGE_SLOT, builtins::step),
+        Node::Ramp(slope, t0) => time_function(tree, slope, t0, TIME_SLOT, builtins::ramp),
     }
 }
 
-/// STEP and RAMP: `f(a, b, TIME, DT)` with the operands in their cheapest forms.
+/// STEP and RAMP: `f(a, b, clock)` with the operands in their cheapest forms, `clock` the
+/// slot of TIME (RAMP) or of the step's edge (STEP).
 fn time_function(
     tree: &Tree,
     a: Arg,
     b: Arg,
-    f: impl Fn(f64, f64, f64, f64) -> f64 + 'static,
+    clock: Slot,
+    f: impl Fn(f64, f64, f64) -> f64 + 'static,
 ) -> Closure {
-    struct Timed<F>(F);
-    impl<F: Fn(f64, f64, f64, f64) -> f64 + 'static> Pair for Timed<F> {
+    struct Timed<F>(usize, F);
+    impl<F: Fn(f64, f64, f64) -> f64 + 'static> Pair for Timed<F> {
         fn apply<A: Fetch, B: Fetch>(self, a: A, b: B) -> Closure {
-            let f = self.0;
-            let reach = a.reach().join(b.reach()).join(clock());
-            // SAFETY: the reach covers `a`, `b`, TIME and DT.
-            unsafe {
-                Closure::new(reach, move |v| {
-                    let (time, dt) = (v.load(TIME_SLOT as usize), v.load(DT_SLOT as usize));
-                    f(a.get(v), b.get(v), time, dt)
-                })
-            }
+            let Timed(clock, f) = self;
+            let reach = a.reach().join(b.reach()).join(Reach::of([clock]));
+            // SAFETY: the reach covers `a`, `b` and the clock.
+            unsafe { Closure::new(reach, move |v| f(a.get(v), b.get(v), v.load(clock))) }
         }
     }
-    with_pair(tree, a, b, Timed(f))
+    with_pair(tree, a, b, Timed(clock as usize, f))
 }
 
 /// How an operand is fetched: a load, a product of two loads (the ubiquitous `coefficient *
@@ -1111,7 +1098,6 @@ mod tests {
                     .wrapping_add(1442695040888963407);
                 *v = SPECIAL[(state >> 33) as usize % SPECIAL.len()];
             }
-            values[DT_SLOT as usize] = 0.25;
             for &root in &roots {
                 let (nested, fused) = both(&nodes, root, &values);
                 assert!(

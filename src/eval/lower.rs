@@ -336,7 +336,7 @@ fn override_of_level(model: &Model, r: Ref, of: &impl Fn(VarId) -> Option<f64>) 
 
 fn layout(model: &Model) -> Layout {
     let mut var_slot = vec![0; model.vars.len()];
-    let mut next = STOP_SLOT + 1;
+    let mut next = EDGE_SLOT + 1;
     let mut first_level = 0;
     for kind in [VarKind::Const, VarKind::Level, VarKind::Aux] {
         if kind == VarKind::Level {

@@ -281,8 +281,8 @@ impl Commit {
 /// Where each kind of value lives in the slot vector.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Layout {
-    /// Slot 0 is TIME; then DT, STARTTIME, STOPTIME, the consts, levels, auxiliaries, hidden
-    /// states, and last the pool of literal constants.
+    /// Slot 0 is TIME; then DT, STARTTIME, STOPTIME, the edge of the step's window, the
+    /// consts, levels, auxiliaries, hidden states, and last the pool of literal constants.
     pub var_slot: Vec<Slot>,
     pub first_level: usize,
     pub level_count: usize,
@@ -293,3 +293,6 @@ pub const TIME_SLOT: Slot = 0;
 pub const DT_SLOT: Slot = 1;
 pub const START_SLOT: Slot = 2;
 pub const STOP_SLOT: Slot = 3;
+/// The end of the current step's window (`builtins::Window`), which STEP compares its time
+/// with: set with TIME, from the step's number where TIME is on the grid.
+pub const EDGE_SLOT: Slot = 4;

@@ -4,7 +4,6 @@
 
 use super::run::{Ops, Phase, RunError, Simulation};
 use super::settings::RunSettings;
-use crate::eval::TIME_SLOT;
 
 /// The adaptive method's tolerances, its current step and what it has done.
 #[derive(Debug, Clone, Copy)]
@@ -179,7 +178,7 @@ impl Simulation<'_> {
         if !weights.is_empty() {
             self.combine(weights, levels);
         }
-        self.values[TIME_SLOT as usize] = time;
+        self.set_time_off_grid(time);
         self.run_ops(Ops::Stage, Phase::Stage)?;
         self.rates(into)
     }
@@ -189,7 +188,7 @@ impl Simulation<'_> {
         let first = self.program.first_level;
         let count = self.program.level_count;
         self.values[first..first + count].copy_from_slice(&self.stages.start);
-        self.values[TIME_SLOT as usize] = at;
+        self.set_time_off_grid(at);
         Ok(())
     }
 }

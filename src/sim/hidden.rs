@@ -1,14 +1,14 @@
 //! The once-per-step hidden states: what each returns at a step, and what it records after.
 
 use super::run::{Phase, Simulation};
+use super::settings::TimeGrid;
 use crate::builtins::{self, noise};
-use crate::eval::TIME_SLOT;
 use crate::eval::compile::{CompiledCommit, CompiledKind};
 
 /// What hidden states read and keep besides the slot vector.
 pub(super) struct Memory<'a> {
     pub history: &'a mut [f64],
-    pub dt: f64,
+    pub grid: TimeGrid,
     /// The run's noise seed.
     pub seed: u64,
 }
@@ -35,8 +35,8 @@ impl Memory<'_> {
                 || volume.eval(values),
                 first.eval(values),
                 interval.eval(values),
-                values[TIME_SLOT as usize],
-                self.dt,
+                self.grid.window(n),
+                self.grid.dt,
                 self.history[*memory..][..builtins::PULSE_MEMORY]
                     .as_mut_array()
                     .expect("a pulse train's memory"),
@@ -45,7 +45,7 @@ impl Memory<'_> {
                 let x = arg.eval(values);
                 let memory = &mut self.history[*memory..][..*order];
                 if starting {
-                    backward_difference(x, memory, n, self.dt)
+                    backward_difference(x, memory, n, self.grid.dt)
                 } else {
                     0.0
                 }

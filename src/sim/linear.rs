@@ -265,7 +265,7 @@ impl Simulation<'_> {
         values: &[f64],
         out: &mut [f64],
     ) -> Result<(), LinearError> {
-        self.values[TIME_SLOT as usize] = time;
+        self.set_time_off_grid(time);
         let first = self.program.first_level;
         self.values[first..first + x.len()].copy_from_slice(x);
         for (&(slot, _), &v) in derivatives.iter().zip(values) {

@@ -10,7 +10,7 @@ use crate::eval::compile::{
     compile_commit, compile_equation, compile_op,
 };
 use crate::eval::slots::Reach;
-use crate::eval::{Lowered, Op, OpKind, Slot, TIME_SLOT};
+use crate::eval::{EDGE_SLOT, Lowered, Op, OpKind, Slot, TIME_SLOT};
 use crate::model::{Method, VarId};
 use crate::output::Sink;
 use std::io;
@@ -419,8 +419,17 @@ impl<'p> Simulation<'p> {
         self.run_ops(Ops::Init, Phase::Init)
     }
 
+    /// TIME at step `n` (fractional for stages) and the end of its window, half a step on.
     pub(super) fn set_time(&mut self, n: f64) {
         self.values[TIME_SLOT as usize] = self.grid.at(n);
+        self.values[EDGE_SLOT as usize] = self.grid.at(n + 0.5);
+    }
+
+    /// TIME off the grid (the adaptive method's stages, linearization), with its window's
+    /// end at `time + dt/2`.
+    pub(super) fn set_time_off_grid(&mut self, time: f64) {
+        self.values[TIME_SLOT as usize] = time;
+        self.values[EDGE_SLOT as usize] = time + self.grid.dt / 2.0;
     }
 
     pub fn time(&self) -> f64 {
@@ -443,7 +452,7 @@ impl<'p> Simulation<'p> {
         };
         let mut memory = Memory {
             history: &mut self.history,
-            dt: self.grid.dt,
+            grid: self.grid,
             seed: self.seed,
         };
         let mut flaws = Flaws::NONE;

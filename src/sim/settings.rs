@@ -1,5 +1,6 @@
 //! Run settings: what the listing says, overridden by the command line, then checked.
 
+use crate::builtins::Window;
 pub use crate::model::settings::SettingsOverride;
 use crate::model::{FileSettings, Method};
 
@@ -191,6 +192,16 @@ impl TimeGrid {
         }
     }
 
+    /// The window of step `n` (`builtins::Window`): its ends are the times at `n ∓ 1/2`,
+    /// computed as TIME is, so that step `n`'s `to` and step `n + 1`'s `from` are one value.
+    pub fn window(&self, n: u64) -> Window {
+        let n = n as f64;
+        Window {
+            from: self.at(n - 0.5),
+            to: self.at(n + 0.5),
+        }
+    }
+
     /// The time at step `n` (fractional `n` for integrator stages).
     pub fn at(&self, n: f64) -> f64 {
         match self.per_unit {
@@ -260,6 +271,24 @@ mod tests {
         assert_eq!(grid.at(3.0), 0.03);
         assert_eq!(grid.at(20000.0), 200.0);
         assert_eq!(grid.at(0.5), 0.005);
+    }
+
+    #[test]
+    fn step_windows_tile_the_time_line() {
+        for (start, dt) in [
+            (0.0, 0.1),
+            (0.05, 0.1),
+            (-1.0, 0.03),
+            (0.0, 0.07),
+            (2.0, 0.3),
+        ] {
+            let grid = settings(start, start + 1000.0 * dt, dt, dt).grid().unwrap();
+            for n in 0..1000 {
+                let (window, time) = (grid.window(n), grid.at(n as f64));
+                assert_eq!(window.to, grid.window(n + 1).from, "{start} {dt} {n}");
+                assert!(window.from < time && time < window.to, "{start} {dt} {n}");
+            }
+        }
     }
 
     #[test]

@@ -73,7 +73,7 @@ fn if_evaluates_only_the_chosen_branch() {
 #[test]
 fn step_on_and_off_the_grid() {
     // dt 0.1: t0 = 0.3 is on the grid (fires at 0.3); t0 = 0.33 is not (fires at 0.3, the
-    // first step whose TIME + dt/2 passes it).
+    // step whose window [0.25, 0.35) holds it).
     assert_eq!(
         series("STEP(2, 0.3)", 0.5, 0.1),
         vec![0.0, 0.0, 0.0, 2.0, 2.0, 2.0]
@@ -86,6 +86,53 @@ fn step_on_and_off_the_grid() {
         series("STEP(2, 0.36)", 0.5, 0.1),
         vec![0.0, 0.0, 0.0, 0.0, 2.0, 2.0]
     );
+}
+
+/// The steps at which `series` is not 0.
+fn nonzero(values: &[f64]) -> Vec<usize> {
+    (0..values.len()).filter(|&n| values[n] != 0.0).collect()
+}
+
+#[test]
+fn events_on_the_end_of_a_window_happen_once_on_the_later_step() {
+    // dt 0.1: 0.35 and 1.15 are the ends of step windows. Computed as TIME +- dt/2, the
+    // ends round apart, 0.35 out of both windows beside it and 1.15 into both.
+    for (t0, step) in [(0.35, 4), (1.15, 12)] {
+        let pulse = series(&format!("PULSE(1, {t0}, 0)"), 2.0, 0.1);
+        assert_eq!(nonzero(&pulse), [step], "PULSE at {t0}");
+        assert_eq!(pulse[step], 10.0);
+        let steps = series(&format!("STEP(1, {t0})"), 2.0, 0.1);
+        assert_eq!(nonzero(&steps)[0], step, "STEP at {t0}");
+    }
+    // Trains of such events: each event once, 1/dt each.
+    for (first, interval, stop, events) in [
+        (0.35, 0.5, 12.0, 24),
+        (0.35, 7.0, 50.0, 8),
+        (1.15, 0.5, 50.0, 98),
+    ] {
+        let train = series(&format!("PULSE(1, {first}, {interval})"), stop, 0.1);
+        let fired = nonzero(&train);
+        assert_eq!(fired.len(), events, "PULSE(1, {first}, {interval})");
+        assert!(fired.iter().all(|&n| train[n] == 10.0));
+    }
+}
+
+#[test]
+fn step_and_pulse_place_every_event_on_the_same_single_step() {
+    // Events on window ends and next to them, on grids whose times round.
+    for dt in [0.1, 0.03, 0.25, 0.07, 0.2] {
+        let stop = 40.0 * dt;
+        for k in 1..40 {
+            let t0 = (f64::from(k) - 0.5) * dt;
+            for t0 in [t0.next_down(), t0, t0.next_up()] {
+                let pulse = series(&format!("PULSE(1, {t0:e}, 0)"), stop, dt);
+                let steps = series(&format!("STEP(1, {t0:e})"), stop, dt);
+                let fired = nonzero(&pulse);
+                assert_eq!(fired.len(), 1, "PULSE at {t0:e}, dt {dt}");
+                assert_eq!(nonzero(&steps)[0], fired[0], "STEP at {t0:e}, dt {dt}");
+            }
+        }
+    }
 }
 
 #[test]
