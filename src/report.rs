@@ -18,21 +18,18 @@ impl Source {
         }
     }
 
-    /// 1-based line and column (in characters) of a byte offset.
+    /// 1-based line and column (in characters) of a byte offset; an offset inside a
+    /// character counts as that character's start. Lines end at `\n`, `\r\n` or a lone `\r`
+    /// (old Mac files), as the grammar's whitespace allows.
     pub fn line_col(&self, offset: usize) -> (usize, usize) {
-        let offset = offset.min(self.text.len());
-        let before = &self.text[..offset];
-        let line_start = before.rfind('\n').map_or(0, |i| i + 1);
-        let line = before.matches('\n').count() + 1;
-        (line, before[line_start..].chars().count() + 1)
+        let before = &self.text[..self.text.floor_char_boundary(offset)];
+        let mut lines = lines(before);
+        let last = lines.next_back().unwrap_or("");
+        (lines.count() + 1, last.chars().count() + 1)
     }
 
     fn line_text(&self, line: usize) -> &str {
-        self.text
-            .lines()
-            .nth(line - 1)
-            .unwrap_or("")
-            .trim_end_matches('\r')
+        lines(&self.text).nth(line - 1).unwrap_or("")
     }
 
     /// Where a span starts, as `path:line:col`.
@@ -98,6 +95,13 @@ impl Source {
     }
 }
 
+/// The lines of `text`, each without its line break (`\n`, `\r\n` or `\r`); the text after the
+/// last break is a line even when empty, so that an offset at the very end has one.
+fn lines(text: &str) -> impl DoubleEndedIterator<Item = &str> {
+    text.split('\n')
+        .flat_map(|line| line.strip_suffix('\r').unwrap_or(line).split('\r'))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -110,5 +114,24 @@ mod tests {
             src.render(&d),
             "error: undefined name `C`\n --> m.lst:2:13\n  |\n2 | aux B = A + C\n  |             ^ not defined\n"
         );
+    }
+
+    #[test]
+    fn a_lone_carriage_return_ends_a_line() {
+        for text in ["const A = 1\raux B = A + C\r", "const A = 1\r\naux B = A + C\r\n"] {
+            let src = Source::new("m.lst", text);
+            let at = text.find('C').unwrap();
+            let d = Diagnostic::error(Span::new(at, at + 1), "undefined name `C`", "not defined");
+            assert!(src.render(&d).contains(" --> m.lst:2:13\n  |\n2 | aux B = A + C\n"));
+        }
+    }
+
+    #[test]
+    fn an_offset_inside_a_character_is_that_characters_start() {
+        let src = Source::new("m.lst", "aux A = 1\raux B = é");
+        let e = src.text.find('é').unwrap();
+        assert_eq!(src.line_col(e + 1), (2, 9));
+        let d = Diagnostic::error(Span::new(e, e + 1), "unexpected", "here");
+        assert!(src.render(&d).contains("2 | aux B = é\n  |         ^ here"));
     }
 }

@@ -35,7 +35,7 @@ fn pratt() -> &'static PrattParser<Rule> {
 /// Parses a whole listing. A syntax error stops the parse, so at most one diagnostic comes back.
 pub fn parse_listing(text: &str) -> Result<Listing, Diagnostic> {
     check_nesting(text)?;
-    let mut pairs = ListingParser::parse(Rule::listing, text).map_err(syntax_error)?;
+    let mut pairs = ListingParser::parse(Rule::listing, text).map_err(|e| syntax_error(text, e))?;
     let listing = pairs
         .next()
         .expect("the listing rule always yields one pair");
@@ -71,7 +71,7 @@ fn check_nesting(text: &str) -> Result<(), Diagnostic> {
 
 /// Parses a single expression (used by tests and tools that evaluate snippets).
 pub fn parse_expr(text: &str) -> Result<Expr, Diagnostic> {
-    let mut pairs = ListingParser::parse(Rule::expr, text).map_err(syntax_error)?;
+    let mut pairs = ListingParser::parse(Rule::expr, text).map_err(|e| syntax_error(text, e))?;
     let pair = pairs.next().expect("the expr rule always yields one pair");
     let end = pair.as_span().end();
     if end < text.trim_end().len() {
@@ -252,13 +252,13 @@ fn table_item(pair: Pair<Rule>) -> Result<TableItem, Diagnostic> {
 }
 
 /// Turns pest's rule lists into a sentence a modeller can read.
-fn syntax_error(err: pest::error::Error<Rule>) -> Diagnostic {
+fn syntax_error(text: &str, err: pest::error::Error<Rule>) -> Diagnostic {
     use pest::error::{ErrorVariant, InputLocation};
     let start = match err.location {
         InputLocation::Pos(p) => p,
         InputLocation::Span((s, _)) => s,
     };
-    let found = found_text(err.line(), err.line_col.clone());
+    let found = found_text(text.get(start..).unwrap_or(""));
     let expected = match &err.variant {
         ErrorVariant::ParsingError { positives, .. } => expected_words(positives),
         ErrorVariant::CustomError { message } => message.clone(),
@@ -271,13 +271,11 @@ fn syntax_error(err: pest::error::Error<Rule>) -> Diagnostic {
     )
 }
 
-fn found_text(line: &str, line_col: pest::error::LineColLocation) -> String {
-    let col = match line_col {
-        pest::error::LineColLocation::Pos((_, c))
-        | pest::error::LineColLocation::Span((_, c), _) => c,
-    };
-    let rest: String = line.chars().skip(col - 1).collect();
-    let rest = rest.trim_end();
+/// The word (or the one character) at the start of `rest`, the text from the error on; taken
+/// from the text itself rather than from pest's line and column, which count a lone `\r` as
+/// no line break.
+fn found_text(rest: &str) -> String {
+    let rest = rest.split(['\n', '\r']).next().unwrap_or("").trim_end();
     let word: String = rest
         .chars()
         .take_while(|c| c.is_ascii_alphanumeric() || *c == '_' || *c == '.')
@@ -439,5 +437,14 @@ mod tests {
         assert_eq!(err.message, "syntax error: unexpected `aux`");
         assert_eq!(err.label, "expected an expression");
         assert_eq!(err.span.start, 12);
+    }
+
+    #[test]
+    fn syntax_errors_name_what_they_found_whatever_the_line_breaks() {
+        for text in ["aux A = 1\raux B = 2 +)\r", "aux A = 1\r\naux B = 2 +)\r\n"] {
+            let err = parse_listing(text).unwrap_err();
+            assert_eq!(err.message, "syntax error: unexpected `)`", "{text:?}");
+            assert_eq!(err.span.start, text.find(')').unwrap());
+        }
     }
 }
