@@ -70,9 +70,9 @@ enum Command {
         /// Stop after this many loops
         #[arg(long, default_value_t = 10_000)]
         max_loops: usize,
-        /// Stop after this many seconds
-        #[arg(long, default_value_t = 10.0)]
-        max_seconds: f64,
+        /// Stop after this many seconds (`inf`: no limit)
+        #[arg(long, default_value = "10", value_parser = parse_seconds)]
+        max_seconds: std::time::Duration,
         #[command(flatten)]
         settings: SettingsArgs,
     },

@@ -157,6 +157,17 @@ pub(crate) fn trimmed(s: &str) -> Result<String, String> {
     Ok(s.trim().to_string())
 }
 
+/// A time bound in seconds: a number from 0 up, `inf` for none.
+pub(crate) fn parse_seconds(s: &str) -> Result<std::time::Duration, String> {
+    let seconds: f64 = s
+        .trim()
+        .parse()
+        .ok()
+        .filter(|x: &f64| *x >= 0.0)
+        .ok_or_else(|| format!("`{s}` is not a number of seconds from 0 up (or `inf`)"))?;
+    Ok(std::time::Duration::try_from_secs_f64(seconds).unwrap_or(std::time::Duration::MAX))
+}
+
 pub(crate) fn parse_method(s: &str) -> Result<Method, String> {
     Method::parse(s).ok_or_else(|| format!("expected one of {}", Method::NAMES.join(", ")))
 }

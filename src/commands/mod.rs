@@ -187,7 +187,7 @@ pub(crate) fn loops(
     file: &str,
     format: &str,
     max_loops: usize,
-    max_seconds: f64,
+    max_seconds: std::time::Duration,
     settings: SettingsArgs,
 ) -> Outcome {
     use stockflow::structure::{loops::Bounds, render};
@@ -198,7 +198,7 @@ pub(crate) fn loops(
         .map_err(fail)?;
     let bounds = Bounds {
         max_loops,
-        max_time: std::time::Duration::from_secs_f64(max_seconds.max(0.0)),
+        max_time: max_seconds,
     };
     let found = session.loops(&graph, &bounds);
     let text = match format {

@@ -79,8 +79,8 @@ pub fn find(
             let v = *v;
             if let Some(w) = pending.pop() {
                 if w == s {
-                    circuits.push(path.clone());
-                    *found = true;
+                    // Bounds are checked as a loop is found, so that a search that finds
+                    // exactly the bound's number of loops is complete.
                     if circuits.len() >= bounds.max_loops {
                         truncated =
                             Some(format!("stopped at {} loops (the bound)", bounds.max_loops));
@@ -93,6 +93,8 @@ pub fn find(
                         ));
                         break 'starts;
                     }
+                    circuits.push(path.clone());
+                    *found = true;
                 } else if !blocked[w] {
                     blocked[w] = true;
                     touched.push(w);
@@ -333,5 +335,15 @@ mod tests {
         let found = find(&complete(5), &|v| v.to_string(), &|_| 0, &bounds);
         assert_eq!(found.loops.len(), 7);
         assert!(found.truncated.is_some());
+        // Exactly as many loops as the bound: complete. None allowed: none listed.
+        for (max_loops, listed) in [(84, 84), (0, 0)] {
+            let bounds = Bounds {
+                max_loops,
+                max_time: Duration::from_secs(10),
+            };
+            let found = find(&complete(5), &|v| v.to_string(), &|_| 0, &bounds);
+            assert_eq!(found.loops.len(), listed);
+            assert_eq!(found.truncated.is_some(), max_loops == 0);
+        }
     }
 }
