@@ -404,7 +404,7 @@ impl Session {
                 Failure::Other(format!("run cancelled at TIME = {time}"))
             }
             RunError::StepTooSmall { time } => Failure::Other(format!(
-                "run stopped: rk45 cannot meet its tolerance at TIME = {time} even with a tiny step; loosen --rtol/--atol or check the model there"
+                "run stopped: rk45 cannot meet its tolerance at TIME = {time} even with its smallest step (1e-12 of dt, or 16 units in the last place of TIME, which cannot resolve less); loosen --rtol/--atol or check the model there"
             )),
             RunError::Singular { time } => Failure::Other(format!(
                 "run stopped: the implicit method's linear system is singular at TIME = {time}"

@@ -118,11 +118,17 @@ mod tests {
 
     #[test]
     fn a_lone_carriage_return_ends_a_line() {
-        for text in ["const A = 1\raux B = A + C\r", "const A = 1\r\naux B = A + C\r\n"] {
+        for text in [
+            "const A = 1\raux B = A + C\r",
+            "const A = 1\r\naux B = A + C\r\n",
+        ] {
             let src = Source::new("m.lst", text);
             let at = text.find('C').unwrap();
             let d = Diagnostic::error(Span::new(at, at + 1), "undefined name `C`", "not defined");
-            assert!(src.render(&d).contains(" --> m.lst:2:13\n  |\n2 | aux B = A + C\n"));
+            assert!(
+                src.render(&d)
+                    .contains(" --> m.lst:2:13\n  |\n2 | aux B = A + C\n")
+            );
         }
     }
 

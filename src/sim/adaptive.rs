@@ -108,6 +108,11 @@ impl Simulation<'_> {
             let remaining = to - at;
             let h = self.control.step.min(remaining);
             let last = h >= remaining * (1.0 - 1e-12);
+            // A step TIME cannot resolve would not move it (far from 0, as at 1e15).
+            let smallest = (1e-12 * span).max(16.0 * ulp(at));
+            if !last && h < smallest {
+                return Err(blocked.unwrap_or(RunError::StepTooSmall { time: at }));
+            }
             match self.try_step(at, if last { remaining } else { h })? {
                 Ok(error) if error <= 1.0 => {
                     self.control.accepted += 1;
@@ -125,9 +130,6 @@ impl Simulation<'_> {
                             h * SHRINK
                         }
                     };
-                    if shrunk < 1e-12 * span.max(f64::MIN_POSITIVE) {
-                        return Err(blocked.unwrap_or(RunError::StepTooSmall { time: at }));
-                    }
                     self.control.step = shrunk;
                     self.restore_start(at)?;
                 }
@@ -196,8 +198,12 @@ impl Simulation<'_> {
 /// A time just past `t`: far enough (16 units in the last place) that `TIME + dt/2 > t0`
 /// has flipped for a STEP whose break is `t`, whatever the rounding of `t0 - dt/2`.
 fn just_after(t: f64) -> f64 {
-    let ulp = t.abs().next_up() - t.abs();
-    t + 16.0 * ulp.max(f64::MIN_POSITIVE)
+    t + 16.0 * ulp(t)
+}
+
+/// The spacing of the doubles at `t` (at least the smallest positive double).
+fn ulp(t: f64) -> f64 {
+    (t.abs().next_up() - t.abs()).max(f64::MIN_POSITIVE)
 }
 
 fn grown(h: f64, error: f64) -> f64 {

@@ -144,11 +144,16 @@ pub struct SettingsError {
 /// The most steps a run may take: beyond this, step counts stop being exact in an f64.
 const MAX_STEPS: f64 = 1e15;
 
-/// `x / unit` when it is a whole number (to 1e-9 relative), else `None`.
+/// `x / unit` when it is a whole number (to 1e-9 relative), else `None`. Zero only when `x`
+/// is: a tolerance around 0 would make a unit a billion times `x` hold it no times.
 fn whole_multiple(x: f64, unit: f64) -> Option<u64> {
     let k = (x / unit).round();
-    let tolerance = 1e-9 * k.max(1.0);
-    (k >= 0.0 && (x / unit - k).abs() <= tolerance && k <= MAX_STEPS).then_some(k as u64)
+    let whole = if k == 0.0 {
+        x == 0.0
+    } else {
+        (x / unit - k).abs() <= 1e-9 * k
+    };
+    (k >= 0.0 && whole && k <= MAX_STEPS).then_some(k as u64)
 }
 
 /// The times of a run, `start + n*dt`, computed from `n` and never accumulated.
@@ -297,5 +302,15 @@ mod tests {
         assert!(settings(0.0, 1.0, 0.25, 0.1).grid().is_err());
         assert!(settings(0.0, 1.0, -0.1, 0.1).grid().is_err());
         assert!(settings(0.0, 1.0, 0.1, 0.3).grid().is_ok());
+        // A dt so large that the run holds it no times is no grid of zero steps.
+        assert!(settings(0.0, 1.0, 1e300, 1e300).grid().is_err());
+        assert_eq!(settings(3.0, 3.0, 0.5, 0.5).grid().map(|g| g.steps), Ok(0));
+    }
+
+    #[test]
+    fn times_of_a_grid_coarser_than_a_billion_are_its_multiples() {
+        let grid = settings(0.0, 8e9, 2e9, 2e9).grid().unwrap();
+        let times: Vec<f64> = (0..=4).map(|n| grid.at(f64::from(n))).collect();
+        assert_eq!(times, [0.0, 2e9, 4e9, 6e9, 8e9]);
     }
 }
