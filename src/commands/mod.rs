@@ -211,6 +211,12 @@ pub(crate) fn loops(
 
 pub(crate) static CANCEL: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
+/// Ctrl-C and SIGTERM set `CANCEL` instead of ending the process (once per process; a
+/// second call changes nothing).
+fn catch_interrupts() {
+    let _ = ctrlc::set_handler(|| CANCEL.store(true, std::sync::atomic::Ordering::Relaxed));
+}
+
 pub(crate) fn repl(file: &str, lenient: bool) -> Outcome {
     use std::io::{BufRead, IsTerminal};
     use std::sync::atomic::Ordering;
@@ -250,7 +256,7 @@ pub(crate) fn interactive(repl: &mut stockflow::repl::Repl, file: &str) -> Outco
     use std::sync::atomic::Ordering;
     use stockflow::repl::complete::ReplHelper;
     // Ctrl-C while a run is going stops the run; at the prompt the editor handles it.
-    let _ = ctrlc::set_handler(|| CANCEL.store(true, Ordering::Relaxed));
+    catch_interrupts();
     let mut editor = rustyline::Editor::new()
         .map_err(|e| plain(format!("cannot start the line editor: {e}")))?;
     editor.set_helper(Some(ReplHelper::new(repl.names())));
@@ -437,12 +443,19 @@ pub(crate) fn run(args: RunArgs) -> Outcome {
 }
 
 /// A progress bar on stderr for runs that take over a second, when stderr is a terminal.
+/// Ctrl-C (or SIGTERM) stops the run between reports, so that an output file being written
+/// is dropped, its temporary file with it, rather than left half made.
 pub(crate) fn progress_bar() -> impl FnMut(u64, u64) -> bool {
     use std::io::IsTerminal;
+    use std::sync::atomic::Ordering;
+    catch_interrupts();
     let terminal = io::stderr().is_terminal();
     let started = std::time::Instant::now();
     let mut bar: Option<indicatif::ProgressBar> = None;
     move |step, steps| {
+        if CANCEL.load(Ordering::Relaxed) {
+            return false;
+        }
         if !terminal {
             return true;
         }
@@ -501,9 +514,12 @@ pub(crate) fn plot_run(
     let stats = session
         .run_reporting(request, &mut table, &mut progress_bar())
         .map_err(fail)?;
-    if let Some(path) = csv {
-        write_table(&table, path).map_err(|e| fail(Failure::Output(e)))?;
-    }
+    // The CSV is committed only once the figure is drawn: a figure that cannot be made
+    // leaves the CSV as it was.
+    let staged = csv
+        .map(|path| stage_table(&table, path))
+        .transpose()
+        .map_err(|e| fail(Failure::Output(e)))?;
     let title = title_of(&session.source.path);
     let curves = Curves {
         times: &table.times,
@@ -513,6 +529,9 @@ pub(crate) fn plot_run(
             .collect(),
     };
     draw(&curves, figure, &args.options(title, table.columns.len()))?;
+    if let Some(file) = staged {
+        file.commit().map_err(|e| fail(Failure::Output(e)))?;
+    }
     Ok(stats)
 }
 
@@ -522,7 +541,8 @@ pub(crate) fn title_of(path: &str) -> String {
         .map_or_else(|| path.to_string(), |s| s.to_string_lossy().into_owned())
 }
 
-pub(crate) fn write_table(table: &Table, path: &Path) -> io::Result<()> {
+/// The table written as CSV into a temporary file beside `path`, to be committed.
+pub(crate) fn stage_table(table: &Table, path: &Path) -> io::Result<AtomicFile> {
     let file = AtomicFile::create(path)?;
     let mut sink = CsvSink::new(file.writer()?);
     sink.begin(&table.columns)?;
@@ -531,7 +551,7 @@ pub(crate) fn write_table(table: &Table, path: &Path) -> io::Result<()> {
     }
     sink.finish()?;
     sink.into_inner()?.flush()?;
-    file.commit()
+    Ok(file)
 }
 
 /// Draws into a temporary file beside `path` and moves it into place.
@@ -546,14 +566,8 @@ pub(crate) fn draw(curves: &Curves, path: &Path, options: &PlotOptions) -> Resul
             path.display()
         )));
     }
-    // Errors name the user's file, not the temporary one beside it.
-    let cannot = |e: io::Error| {
-        plain(format!(
-            "cannot write {}: {}",
-            path.display(),
-            io::Error::from(e.kind())
-        ))
-    };
+    // `AtomicFile`'s errors name the user's file, not the temporary one beside it.
+    let cannot = |e: io::Error| plain(format!("cannot write {e}"));
     let file = AtomicFile::create(path).map_err(cannot)?;
     // plotters picks the backend from the extension, so the temporary file keeps it.
     let temp = file

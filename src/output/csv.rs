@@ -68,10 +68,19 @@ pub struct AtomicFile {
 }
 
 impl AtomicFile {
+    /// Errors name `path` and why in words, never the temporary file.
     pub fn create(path: &Path) -> io::Result<Self> {
-        // Writing "through" a symbolic link replaces the file it points to, not the link.
+        Self::create_named(path).map_err(|e| naming(path, e))
+    }
+
+    fn create_named(path: &Path) -> io::Result<Self> {
+        if path.is_dir() {
+            return Err(io::ErrorKind::IsADirectory.into());
+        }
+        // Writing "through" a symbolic link replaces the file it points to, not the link,
+        // and makes that file if it does not exist yet, as a shell's `>` does.
         let path = match path.is_symlink() {
-            true => std::fs::canonicalize(path)?,
+            true => resolve_link(path)?,
             false => path.to_path_buf(),
         };
         let dir = match path.parent() {
@@ -106,10 +115,39 @@ impl AtomicFile {
 
     /// Moves the finished file into place.
     pub fn commit(self) -> io::Result<()> {
-        self.temp.as_file().sync_all()?;
-        self.temp.persist(&self.path).map_err(|e| e.error)?;
-        Ok(())
+        let path = self.path.clone();
+        let moved = self.temp.as_file().sync_all().and_then(|()| {
+            self.temp.persist(&self.path).map_err(|e| e.error)?;
+            Ok(())
+        });
+        moved.map_err(|e| naming(&path, e))
     }
+}
+
+/// The file a chain of symbolic links ends at, which need not exist.
+fn resolve_link(link: &Path) -> io::Result<PathBuf> {
+    let mut path = link.to_path_buf();
+    // As many links as Linux follows before it calls the chain a loop.
+    for _ in 0..40 {
+        if !path.is_symlink() {
+            return Ok(path);
+        }
+        let target = std::fs::read_link(&path)?;
+        path = path.parent().unwrap_or(Path::new("")).join(target);
+    }
+    Err(io::Error::other("too many levels of symbolic links"))
+}
+
+/// `path: why`, with the usual causes in words.
+fn naming(path: &Path, e: io::Error) -> io::Error {
+    let why = match e.kind() {
+        io::ErrorKind::NotFound => "its folder does not exist".to_string(),
+        io::ErrorKind::IsADirectory => "it is a folder".to_string(),
+        // Our own messages; the system's name the temporary file, so only their kind is told.
+        io::ErrorKind::Other => e.to_string(),
+        kind => kind.to_string(),
+    };
+    io::Error::new(e.kind(), format!("{}: {why}", path.display()))
 }
 
 #[cfg(test)]

@@ -213,6 +213,92 @@ fn output_files_keep_their_permissions_and_links() {
     assert_eq!(mode, 0o640);
 }
 
+#[cfg(unix)]
+#[test]
+fn a_link_to_a_file_not_yet_made_makes_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("link.csv");
+    std::os::unix::fs::symlink("made.csv", &link).unwrap();
+    let out = stockflow(&["run", "models/bathtub.lst", "-o", link.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    assert!(link.is_symlink());
+    let made = std::fs::read_to_string(dir.path().join("made.csv")).unwrap();
+    assert!(made.starts_with("time,"));
+}
+
+#[test]
+fn output_errors_name_the_users_path_and_why() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("nodir").join("x.csv");
+    let folder = dir.path().to_str().unwrap();
+    for (path, why) in [
+        (
+            missing.to_str().unwrap(),
+            "x.csv: its folder does not exist",
+        ),
+        (folder, ": it is a folder"),
+    ] {
+        let out = stockflow(&["run", "models/bathtub.lst", "-o", path]);
+        assert_eq!(out.status.code(), Some(1));
+        let err = stderr(&out);
+        assert!(err.contains(why) && !err.contains(".partial"), "{err}");
+    }
+}
+
+#[test]
+fn a_figure_that_cannot_be_made_leaves_the_csv_as_it_was() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("run.csv");
+    std::fs::write(&csv, "old").unwrap();
+    let csv = csv.to_str().unwrap();
+    let nowhere = dir.path().join("nodir").join("f.svg");
+    for figure in ["f.txt", nowhere.to_str().unwrap()] {
+        let out = stockflow(&["run", "models/bathtub.lst", "--plot", figure, "-o", csv]);
+        assert_eq!(out.status.code(), Some(1), "{figure}");
+        assert_eq!(std::fs::read_to_string(csv).unwrap(), "old", "{figure}");
+    }
+    let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+    assert_eq!(names.len(), 1, "{names:?}");
+}
+
+#[cfg(unix)]
+#[test]
+fn an_interrupted_run_leaves_no_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let listing = dir.path().join("long.lst");
+    std::fs::write(
+        &listing,
+        "settings stop = 1e9, dt = 1\ninit X = 1\nflow X = -dt*X/1e6\n",
+    )
+    .unwrap();
+    let csv = dir.path().join("long.csv");
+    std::fs::write(&csv, "old").unwrap();
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_stockflow"))
+        .args([
+            "run",
+            listing.to_str().unwrap(),
+            "-o",
+            csv.to_str().unwrap(),
+        ])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Once the temporary file is there, the run is about to start, its handler set.
+    let started = std::time::Instant::now();
+    while std::fs::read_dir(dir.path()).unwrap().count() < 3 {
+        assert!(started.elapsed().as_secs() < 60, "the run never started");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(200));
+    // SAFETY: signalling a child this test started and has not yet waited for.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("run cancelled at TIME = "));
+    assert_eq!(std::fs::read_to_string(&csv).unwrap(), "old");
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2);
+}
+
 #[test]
 fn stats_report_the_work() {
     let out = stockflow(&["run", SHIP, "--method", "rk4", "--stats", "--stop", "10"]);
