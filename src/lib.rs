@@ -443,6 +443,15 @@ impl Session {
 /// The most levels the linear analysis takes on (its Jacobian is dense).
 pub const MAX_ANALYSIS_LEVELS: usize = 500;
 
+/// The value of an override (`--set NAME=VALUE`, the REPL's `set`): a finite number.
+pub fn override_value(text: &str) -> Result<f64, String> {
+    let text = text.trim();
+    text.parse()
+        .ok()
+        .filter(|v: &f64| v.is_finite())
+        .ok_or_else(|| format!("`{text}` is not a finite number"))
+}
+
 /// Parses and builds a listing's text.
 pub fn compile_text(text: &str) -> Result<Built, Vec<Diagnostic>> {
     let listing = syntax::parse::parse_listing(text).map_err(|d| vec![d])?;

@@ -176,11 +176,5 @@ pub(crate) fn parse_assignment(s: &str) -> Result<(String, f64), String> {
     let (name, value) = s
         .split_once('=')
         .ok_or_else(|| "expected NAME=VALUE".to_string())?;
-    let value: f64 = value
-        .trim()
-        .parse()
-        .ok()
-        .filter(|v: &f64| v.is_finite())
-        .ok_or_else(|| format!("`{}` is not a finite number", value.trim()))?;
-    Ok((name.trim().to_string(), value))
+    Ok((name.trim().to_string(), stockflow::override_value(value)?))
 }

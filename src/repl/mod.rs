@@ -86,6 +86,8 @@ quit                  leave (also Ctrl-D)
 
 pub struct Repl {
     session: Session,
+    /// The file the model was read from, which `reload` reads again.
+    file: String,
     /// Overrides in the order set, by the name as typed.
     overrides: Vec<(String, f64)>,
     settings: SettingsOverride,
@@ -97,6 +99,7 @@ pub struct Repl {
 impl Repl {
     pub fn new(session: Session) -> Repl {
         Repl {
+            file: session.source.path.clone(),
             session,
             overrides: Vec::new(),
             settings: SettingsOverride::default(),
@@ -220,8 +223,9 @@ impl Repl {
             return Reply::error("error: expected `set NAME = VALUE`\n".into());
         };
         let name = name.trim();
-        let Ok(value) = value.trim().parse::<f64>() else {
-            return Reply::error(format!("error: `{}` is not a number\n", value.trim()));
+        let value = match crate::override_value(value) {
+            Ok(value) => value,
+            Err(e) => return Reply::error(format!("error: {e}\n")),
         };
         match self.session.settable(name) {
             Ok(v) => {
@@ -524,9 +528,15 @@ impl Repl {
     }
 
     fn reload(&mut self) -> Reply {
-        let path = self.session.source.path.clone();
-        match Session::open(&path) {
-            Ok(session) => self.replace(session, format!("reloaded {path}\n")),
+        let path = &self.file;
+        let typed = self.session.source.path != *path;
+        let dropped = if typed {
+            " (typed equations dropped)"
+        } else {
+            ""
+        };
+        match Session::open(path) {
+            Ok(session) => self.replace(session, format!("reloaded {path}{dropped}\n")),
             Err(failed) => Reply::error(failed.render() + "the previous model stays in force\n"),
         }
     }
@@ -603,13 +613,7 @@ impl Repl {
         text.push_str(&typed);
         // The model now lives in memory: its messages say so, since lines no longer match
         // the file.
-        let path = self
-            .session
-            .source
-            .path
-            .trim_end_matches(" (with typed equations)")
-            .to_string()
-            + " (with typed equations)";
+        let path = format!("{} (with typed equations)", self.file);
         match Session::compile(Source::new(path, text)) {
             Ok(session) => {
                 let what = if names.is_empty() {
@@ -636,35 +640,53 @@ impl Repl {
             Err(reply) => return reply,
         };
         let end = *table.times.last().expect("a run saves its last row");
+        let settings = self.session.settings(&self.request()).ok();
         let mut names = Vec::new();
         collect_names(&parsed, &mut names);
         names.sort_by_key(|(span, _)| std::cmp::Reverse(span.start));
         let mut text = expr.to_string();
+        // The expression runs as a listing of no steps at the last row's time, so TIME and
+        // DT are its own; the run's start and stop are put in as numbers.
         for (span, name) in names {
-            if crate::model::Reserved::lookup(&name.to_ascii_uppercase()).is_some()
-                || name.eq_ignore_ascii_case("PI")
-            {
-                continue;
-            }
-            let v = match self.var(&name) {
-                Ok(v) => v,
-                Err(reply) => return reply,
-            };
-            let Some(value) = self.final_value(v) else {
-                return Reply::error(format!("error: `{name}` was not saved in the last run\n"));
+            use crate::model::Reserved;
+            let reserved = Reserved::lookup(&name.to_ascii_uppercase());
+            let value = match (reserved, settings) {
+                (Some(Reserved::StartTime), Some(s)) => s.start,
+                (Some(Reserved::StopTime), Some(s)) => s.stop,
+                (Some(_), _) => continue,
+                _ if name.eq_ignore_ascii_case("PI") => continue,
+                _ => {
+                    let v = match self.var(&name) {
+                        Ok(v) => v,
+                        Err(reply) => return reply,
+                    };
+                    match self.final_value(v) {
+                        Some(value) => value,
+                        None => {
+                            return Reply::error(format!(
+                                "error: `{name}` was not saved in the last run\n"
+                            ));
+                        }
+                    }
+                }
             };
             text.replace_range(
                 span.range(),
                 &format!("({})", ryu::Buffer::new().format(value)),
             );
         }
-        let settings = self.session.settings(&self.request()).ok();
         let dt = settings.map_or(1.0, |s| s.dt);
         let listing =
             format!("settings start = {end}, stop = {end}, dt = {dt}\naux VALUE = {text}\n");
         match Session::compile(Source::new("<input>", listing)) {
             Ok(session) => match session.table(&RunRequest::default()) {
                 Ok(result) => Reply::ok(format!("{}\n", result.rows[0][0])),
+                // Said of the expression as typed, not of the listing it ran as.
+                Err(Failure::Run(d)) => Reply::error(format!(
+                    "error: {}\n",
+                    d.message
+                        .replacen("`VALUE`", &format!("`{}`", expr.trim()), 1)
+                )),
                 Err(failure) => Reply::error(failure.render(&session.source)),
             },
             Err(failed) => Reply::error(failed.render()),
