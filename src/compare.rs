@@ -34,6 +34,10 @@ impl Series {
             Some(Ok(r)) => r.iter().map(str::to_string).collect(),
             _ => return Err("no header line".into()),
         };
+        let mut seen = std::collections::HashSet::new();
+        if let Some(twice) = names.iter().find(|n| !seen.insert(n.to_ascii_uppercase())) {
+            return Err(format!("column `{twice}` appears twice"));
+        }
         if !names
             .first()
             .is_some_and(|n| n.eq_ignore_ascii_case("time"))
@@ -78,7 +82,8 @@ impl Series {
     }
 }
 
-/// When two values count as equal: `|a - b| <= atol` or `|a - b| <= rtol * max(|a|, |b|)`.
+/// When two values count as equal: `|a - b| <= atol` or `|a - b| <= rtol * max(|a|, |b|)`;
+/// a NaN or an infinity only to itself.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Tolerance {
     pub rtol: f64,
@@ -92,8 +97,11 @@ impl Tolerance {
     };
 
     pub fn equal(&self, a: f64, b: f64) -> bool {
+        if !(a.is_finite() && b.is_finite()) {
+            return a == b || (a.is_nan() && b.is_nan());
+        }
         let diff = (a - b).abs();
-        diff <= self.atol || diff <= self.rtol * a.abs().max(b.abs()) || (a.is_nan() && b.is_nan())
+        diff <= self.atol || diff <= self.rtol * a.abs().max(b.abs())
     }
 }
 
@@ -180,8 +188,15 @@ pub fn compare(
             if tolerance.equal(x, y) {
                 continue;
             }
-            let abs = (x - y).abs();
-            let rel = abs / x.abs().max(y.abs());
+            // A NaN or an infinity against anything else is as far off as can be.
+            let abs = match (x - y).abs() {
+                d if d.is_nan() => f64::INFINITY,
+                d => d,
+            };
+            let rel = match abs / x.abs().max(y.abs()) {
+                r if r.is_nan() => f64::INFINITY,
+                r => r,
+            };
             let d = difference.get_or_insert(Difference {
                 variable: name.clone(),
                 max_abs: 0.0,
@@ -207,6 +222,29 @@ mod tests {
         assert_eq!(s.columns, vec!["Stock", "Flow"]);
         assert_eq!(s.times, vec![0.0, 1.0]);
         assert!(Series::parse("when,x\n0,1\n").is_err());
+    }
+
+    #[test]
+    fn infinities_and_nan_equal_only_themselves() {
+        let t = Tolerance::DEFAULT;
+        assert!(t.equal(f64::INFINITY, f64::INFINITY) && t.equal(f64::NAN, f64::NAN));
+        assert!(!t.equal(f64::INFINITY, 1.0) && !t.equal(f64::INFINITY, f64::NEG_INFINITY));
+        assert!(!t.equal(f64::NAN, 1.0) && !t.equal(1.0, f64::NAN));
+        let a = Series::parse("time,x\n0,1\n1,inf\n").unwrap();
+        let b = Series::parse("time,x\n0,1\n1,nan\n").unwrap();
+        assert!(compare(&a, &a, t, None).passed());
+        let c = compare(&a, &b, t, None);
+        let d = &c.differences[0];
+        assert_eq!(
+            (d.max_abs, d.max_rel, d.first_time),
+            (f64::INFINITY, f64::INFINITY, 1.0)
+        );
+    }
+
+    #[test]
+    fn a_column_named_twice_is_refused() {
+        let err = Series::parse("time,A,a\n0,1,2\n").unwrap_err();
+        assert_eq!(err, "column `a` appears twice");
     }
 
     #[test]

@@ -48,10 +48,10 @@ pub(crate) fn parse_size(s: &str) -> Result<(u32, u32), String> {
 #[derive(clap::Args)]
 pub(crate) struct ToleranceArgs {
     /// Relative tolerance of the comparison
-    #[arg(long, default_value_t = Tolerance::DEFAULT.rtol)]
+    #[arg(long, default_value_t = Tolerance::DEFAULT.rtol, value_parser = parse_tolerance)]
     pub(crate) rtol: f64,
     /// Absolute tolerance of the comparison
-    #[arg(long, default_value_t = Tolerance::DEFAULT.atol)]
+    #[arg(long, default_value_t = Tolerance::DEFAULT.atol, value_parser = parse_tolerance)]
     pub(crate) atol: f64,
 }
 
@@ -155,6 +155,15 @@ pub(crate) struct RunArgs {
 
 pub(crate) fn trimmed(s: &str) -> Result<String, String> {
     Ok(s.trim().to_string())
+}
+
+/// A tolerance: a finite number from 0 up.
+pub(crate) fn parse_tolerance(s: &str) -> Result<f64, String> {
+    s.trim()
+        .parse()
+        .ok()
+        .filter(|x: &f64| x.is_finite() && *x >= 0.0)
+        .ok_or_else(|| format!("`{s}` is not a tolerance (a finite number from 0 up)"))
 }
 
 /// A time bound in seconds: a number from 0 up, `inf` for none.
