@@ -2,7 +2,7 @@
 //! file recording the settings it was made with.
 
 use crate::compare::{Comparison, Series, Tolerance, compare};
-use crate::output::CsvSink;
+use crate::output::{AtomicFile, CsvSink};
 use crate::sim::SettingsOverride;
 use crate::{RunRequest, Session};
 use std::path::{Path, PathBuf};
@@ -14,7 +14,8 @@ pub fn golden_path(model: &Path) -> PathBuf {
     model.with_extension("golden.csv")
 }
 
-/// Every `*.lst` under `paths` (directories searched recursively), sorted.
+/// Every `*.lst` under `paths` (directories searched recursively, links to folders not
+/// followed), sorted. A path given that does not exist, or is not a listing, is an error.
 pub fn find_models(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
     let mut found = Vec::new();
     for path in paths {
@@ -26,19 +27,36 @@ pub fn find_models(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
 }
 
 fn collect(path: &Path, found: &mut Vec<PathBuf>) -> std::io::Result<()> {
+    let refused = |why: &str| Err(std::io::Error::other(why.to_string()));
     if path.is_dir() {
-        for entry in std::fs::read_dir(path)? {
-            collect(&entry?.path(), found)?;
-        }
-    } else if path.extension().is_some_and(|e| e == "lst") {
-        found.push(path.to_path_buf());
+        walk(path, found)
     } else if !path.exists() {
-        return Err(std::io::Error::new(
-            std::io::ErrorKind::NotFound,
-            "no such file or directory",
-        ));
+        refused("no such file or directory")
+    } else if is_listing(path) {
+        found.push(path.to_path_buf());
+        Ok(())
+    } else {
+        refused("not a listing (*.lst)")
+    }
+}
+
+/// The listings in a folder and its subfolders. Links to listings count; links to folders
+/// are not followed (one to a folder above would never end), nor dangling ones.
+fn walk(dir: &Path, found: &mut Vec<PathBuf>) -> std::io::Result<()> {
+    for entry in std::fs::read_dir(dir)? {
+        let entry = entry?;
+        let path = entry.path();
+        if entry.file_type()?.is_dir() {
+            walk(&path, found)?;
+        } else if is_listing(&path) {
+            found.push(path);
+        }
     }
     Ok(())
+}
+
+fn is_listing(path: &Path) -> bool {
+    path.extension().is_some_and(|e| e == "lst") && path.is_file()
 }
 
 /// What testing one model came to.
@@ -58,7 +76,11 @@ pub enum Outcome {
 pub fn check(model: &Path, tolerance: Tolerance) -> Outcome {
     let golden = match std::fs::read_to_string(golden_path(model)) {
         Ok(text) => text,
-        Err(_) => return Outcome::NoGolden,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Outcome::NoGolden,
+        Err(e) => {
+            let path = golden_path(model);
+            return Outcome::Broken(format!("cannot read {}: {e}", path.display()));
+        }
     };
     let settings = match recorded_settings(&golden) {
         Ok(s) => s,
@@ -105,14 +127,28 @@ pub fn bless(model: &Path) -> Outcome {
     if previous.as_deref().and_then(body) == body(&text) {
         return Outcome::Unchanged;
     }
-    if let Err(e) = std::fs::write(&path, text) {
-        return Outcome::Broken(format!("{}: {e}", path.display()));
+    if let Err(e) = write_atomically(&path, &text) {
+        return Outcome::Broken(format!("cannot write {e}"));
     }
     if previous.is_some() {
         Outcome::Updated
     } else {
         Outcome::Created
     }
+}
+
+/// Writes `text` to `path` so that a failure leaves the old file whole.
+fn write_atomically(path: &Path, text: &str) -> std::io::Result<()> {
+    use std::io::Write;
+    // `AtomicFile`'s own errors name the path; so do these.
+    let file = AtomicFile::create(path)?;
+    let named =
+        |e: std::io::Error| std::io::Error::new(e.kind(), format!("{}: {e}", path.display()));
+    let mut writer = file.writer().map_err(named)?;
+    writer.write_all(text.as_bytes()).map_err(named)?;
+    writer.flush().map_err(named)?;
+    drop(writer);
+    file.commit()
 }
 
 /// Runs a model into CSV text, with the settings line that records how.

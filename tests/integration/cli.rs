@@ -299,6 +299,28 @@ fn an_interrupted_run_leaves_no_file() {
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2);
 }
 
+#[cfg(unix)]
+#[test]
+fn test_finds_listings_past_odd_links_and_refuses_paths_that_are_none() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path();
+    for name in ["bathtub.lst", "bathtub.golden.csv"] {
+        std::fs::copy(format!("models/{name}"), root.join(name)).unwrap();
+    }
+    std::os::unix::fs::symlink("/nonexistent/x.lst", root.join("dangling.lst")).unwrap();
+    std::os::unix::fs::symlink(".", root.join("loop")).unwrap();
+    let out = stockflow(&["test", root.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("1 passed, 0 failed"));
+    let typo = root.join("typo.lst");
+    let golden = root.join("bathtub.golden.csv");
+    for (path, why) in [(&typo, "no such file"), (&golden, "not a listing")] {
+        let out = stockflow(&["test", path.to_str().unwrap()]);
+        assert_eq!(out.status.code(), Some(1));
+        assert!(stderr(&out).contains(why), "{}", stderr(&out));
+    }
+}
+
 #[test]
 fn stats_report_the_work() {
     let out = stockflow(&["run", SHIP, "--method", "rk4", "--stats", "--stop", "10"]);
