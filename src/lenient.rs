@@ -5,7 +5,7 @@
 use crate::model::build::{split_terms, strip_dt};
 use crate::syntax::ast::ExprKind;
 use crate::syntax::parse::parse_expr;
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 
 /// One repair, with the pasted line it came from (1-based).
 #[derive(Debug, Clone, PartialEq)]
@@ -184,7 +184,7 @@ fn lex(text: &str, repairs: &mut Vec<Repair>) -> Vec<Token> {
 }
 
 /// Names followed by `=` (a definition, not a comparison).
-fn defined(tokens: &[Token]) -> Vec<String> {
+fn defined(tokens: &[Token]) -> HashSet<String> {
     tokens
         .windows(2)
         .filter(|w| w[0].kind == Kind::Name && w[1].text == "=")
@@ -204,7 +204,7 @@ fn split_glued_keywords(tokens: Vec<Token>, repairs: &mut Vec<Repair>) -> Vec<To
                     let cut = upper.len().checked_sub(k.len())?;
                     (cut > 0
                         && upper[cut..].eq_ignore_ascii_case(k)
-                        && names.contains(&upper[..cut].to_string()))
+                        && names.contains(&upper[..cut]))
                     .then_some(cut)
                 })
             })
@@ -450,24 +450,29 @@ pub fn fix(text: &str) -> Fixed {
         .map(|l| format!("{}\n", l.trim()))
         .collect();
     Fixed {
-        listing: settings + &canonical(&found, &rhs, &kinds),
+        listing: settings + &canonical(&found, &rhs, &kinds, &by_name),
         repairs,
         problems,
     }
 }
 
 /// Levels (init then flow) in order of first appearance, then auxiliaries, then constants.
-fn canonical(found: &[Found], rhs: &[String], kinds: &[&str]) -> String {
+fn canonical(
+    found: &[Found],
+    rhs: &[String],
+    kinds: &[&str],
+    by_name: &HashMap<String, Vec<usize>>,
+) -> String {
     let mut out = String::new();
     let mut done = vec![false; found.len()];
     for i in 0..found.len() {
         if done[i] || !matches!(kinds[i], "init" | "flow") {
             continue;
         }
-        let key = found[i].name.to_ascii_uppercase();
+        let same = &by_name[&found[i].name.to_ascii_uppercase()];
         for wanted in ["init", "flow"] {
-            for j in 0..found.len() {
-                if !done[j] && kinds[j] == wanted && found[j].name.eq_ignore_ascii_case(&key) {
+            for &j in same {
+                if !done[j] && kinds[j] == wanted {
                     out += &format!("{wanted} {} = {}\n", found[j].name, rhs[j]);
                     done[j] = true;
                 }
@@ -486,8 +491,11 @@ fn canonical(found: &[Found], rhs: &[String], kinds: &[&str]) -> String {
 
 /// Names used but defined nowhere: the paste lost them.
 fn undefined(found: &[Found]) -> Vec<String> {
-    let defined: Vec<String> = found.iter().map(|f| f.name.to_ascii_uppercase()).collect();
+    let defined: HashSet<String> = found.iter().map(|f| f.name.to_ascii_uppercase()).collect();
+    // Each missing name with its users, in the order first met.
     let mut users: Vec<(String, Vec<String>)> = Vec::new();
+    let mut index: HashMap<String, usize> = HashMap::new();
+    let mut listed: HashSet<(usize, String)> = HashSet::new();
     for f in found {
         for t in &f.rhs {
             let upper = t.text.to_ascii_uppercase();
@@ -497,13 +505,12 @@ fn undefined(found: &[Found]) -> Vec<String> {
                 || upper == "PI"
                 || ["AND", "OR", "NOT"].contains(&upper.as_str());
             if t.kind == Kind::Name && !known {
-                match users
-                    .iter_mut()
-                    .find(|(n, _)| n.eq_ignore_ascii_case(&t.text))
-                {
-                    Some((_, who)) if !who.contains(&f.name) => who.push(f.name.clone()),
-                    Some(_) => {}
-                    None => users.push((t.text.clone(), vec![f.name.clone()])),
+                let k = *index.entry(upper).or_insert_with(|| {
+                    users.push((t.text.clone(), Vec::new()));
+                    users.len() - 1
+                });
+                if listed.insert((k, f.name.clone())) {
+                    users[k].1.push(f.name.clone());
                 }
             }
         }

@@ -40,6 +40,7 @@ pub fn build(listing: &Listing) -> Result<Built, Vec<Diagnostic>> {
         kinds: &kinds,
         hidden: Vec::new(),
         generated: Vec::new(),
+        calls: HashMap::new(),
         tables: Vec::new(),
         errors,
     };
@@ -184,6 +185,8 @@ pub(super) struct Resolver<'a> {
     pub(super) hidden: Vec<Hidden>,
     /// Variables that builtins create (the stages of delays), numbered after the listing's.
     pub(super) generated: Vec<Variable>,
+    /// How many builtin calls of each `OWNER.FUNCTION` have taken names so far.
+    pub(super) calls: HashMap<String, usize>,
     pub(super) tables: Vec<Table>,
     pub(super) errors: Vec<Diagnostic>,
 }

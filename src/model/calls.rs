@@ -7,6 +7,7 @@ use crate::builtins::graph::{Table, TableError};
 use crate::builtins::{Builtin, Spelling, Timing};
 use crate::diagnostic::{Diagnostic, nearest};
 use crate::syntax::ast::{self, ExprKind, TableItem};
+use std::borrow::Cow;
 
 /// The most stages a delay may have, and the highest DERIVN order.
 const MAX_ORDER: f64 = 1000.0;
@@ -151,24 +152,15 @@ impl Resolver<'_> {
 
     /// `OWNER.FUNCTION`, with `#k` for the k-th such call in the same equation (k > 1): the
     /// prefix of the names of the variables a call creates.
-    fn base_name(&self, call: &Call) -> String {
+    fn base_name(&mut self, call: &Call) -> String {
         let owner = &self.decls[call.owner].name.text;
-        let spelled = call.spelling.name;
-        let base = format!("{owner}.{spelled}");
-        let taken = |name: &str| {
-            let input = format!("{name}.input");
-            self.generated.iter().any(|v| v.name == input)
-        };
-        (1..)
-            .map(|k| {
-                if k == 1 {
-                    base.clone()
-                } else {
-                    format!("{base}#{k}")
-                }
-            })
-            .find(|name| !taken(name))
-            .expect("some call number is free")
+        let base = format!("{owner}.{}", call.spelling.name);
+        let count = self.calls.entry(base.clone()).or_default();
+        *count += 1;
+        match *count {
+            1 => base,
+            k => format!("{base}#{k}"),
+        }
     }
 
     /// Adds a variable made by a builtin and returns its id.
@@ -379,24 +371,25 @@ fn table_error(e: TableError, span: Span) -> Diagnostic {
 }
 
 /// A builtin call being resolved, its arguments in the canonical order.
-struct Call {
+struct Call<'a> {
     spelling: &'static Spelling,
-    args: Vec<ast::Expr>,
+    /// Borrowed but for an inserted order: a copy at each call made nested calls
+    /// quadratic in their depth.
+    args: Vec<Cow<'a, ast::Expr>>,
     span: Span,
     owner: VarId,
 }
 
 /// The arguments in the canonical function's order: aliases with a fixed order (SMOOTH3,
 /// DELAY1, ...) get it inserted as the third argument.
-fn canonical_args(spelling: &Spelling, args: &[ast::Expr]) -> Vec<ast::Expr> {
-    let mut out = args.to_vec();
+fn canonical_args<'a>(spelling: &Spelling, args: &'a [ast::Expr]) -> Vec<Cow<'a, ast::Expr>> {
+    let mut out: Vec<_> = args.iter().map(Cow::Borrowed).collect();
     if let Some(order) = spelling.order {
-        let span = args[1].span;
         let number = ast::Expr {
             kind: ExprKind::Number(f64::from(order)),
-            span,
+            span: args[1].span,
         };
-        out.insert(2, number);
+        out.insert(2, Cow::Owned(number));
     }
     out
 }

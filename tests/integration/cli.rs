@@ -497,7 +497,8 @@ fn fix_refuses_a_listing_it_cannot_make_whole() {
 
 #[test]
 fn test_needs_models_to_test() {
-    let out = stockflow(&["test", "models/bathtub.golden.csv"]);
+    let empty = tempfile::tempdir().unwrap();
+    let out = stockflow(&["test", empty.path().to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(1));
     assert!(stderr(&out).contains("no models (*.lst) found"));
 }
