@@ -30,12 +30,14 @@ impl Table {
         Ok(Table { xs, ys })
     }
 
-    /// Evenly spaced points `x0, x0 + dx, ...`; each x is computed from its index.
+    /// Evenly spaced points `x0, x0 + dx, ...`; each x is computed from its index as TIME
+    /// is (`super::spaced`), so that a table over TIME has its points where TIME meets them.
     pub fn evenly(x0: f64, dx: f64, ys: Vec<f64>) -> Result<Table, TableError> {
+        let per_unit = super::per_unit(dx);
         let points = ys
             .into_iter()
             .enumerate()
-            .map(|(i, y)| (x0 + i as f64 * dx, y))
+            .map(|(i, y)| (super::spaced(x0, dx, per_unit, i as f64), y))
             .collect();
         Table::new(points)
     }
@@ -87,6 +89,23 @@ mod tests {
         assert_eq!(t.step(1.0), 10.0);
         assert_eq!(t.step(-5.0), 0.0);
         assert_eq!(t.step(5.0), 30.0);
+    }
+
+    #[test]
+    fn evenly_spaced_points_are_where_time_meets_them() {
+        // 3*0.1 is 0.30000000000000004, but TIME at step 3 of a 0.1 grid is 0.3: the point
+        // must be 0.3 for GRAPHSTEP to give its own y at that step.
+        let t = Table::evenly(0.0, 0.1, (0..8).map(f64::from).collect()).unwrap();
+        for i in 0..8 {
+            let time = f64::from(i) / 10.0;
+            assert_eq!(
+                (t.step(time), t.interpolate(time)),
+                (f64::from(i), f64::from(i))
+            );
+        }
+        // A spacing whose inverse is no whole number: x0 + i*dx.
+        let t = Table::evenly(1.0, 0.3, vec![0.0, 1.0, 2.0]).unwrap();
+        assert_eq!(t.xs, [1.0, 1.0 + 0.3, 1.0 + 2.0 * 0.3]);
     }
 
     #[test]

@@ -21,6 +21,23 @@ pub fn xidz(a: f64, b: f64, x: f64) -> f64 {
     if b == 0.0 { x } else { a / b }
 }
 
+/// `1/step` when that is a whole number m (to 1e-9 relative), for `spaced`.
+pub fn per_unit(step: f64) -> Option<f64> {
+    let m = (1.0 / step).round();
+    (m >= 1.0 && (1.0 / step - m).abs() <= 1e-9 * m).then_some(m)
+}
+
+/// The i-th of the points `origin + i*step` (fractional i allowed), computed from its index,
+/// never accumulated: as `origin + i/m` where `per_unit` is m (`per_unit(step)`), which makes
+/// the points of a decimal grid the correctly rounded decimals (`0.3`, not
+/// `0.30000000000000004`, for 0.1 and i = 3).
+pub fn spaced(origin: f64, step: f64, per_unit: Option<f64>, i: f64) -> f64 {
+    match per_unit {
+        Some(m) => origin + i / m,
+        None => origin + i * step,
+    }
+}
+
 /// The span of time a step stands for, `[from, to)`: from half a step before its TIME to half
 /// a step after, the ends computed from the step's number on the grid (`TimeGrid::window`)
 /// rather than from TIME and dt, so that each step's `to` is the next step's `from`: the

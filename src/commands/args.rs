@@ -95,7 +95,7 @@ pub(crate) struct SettingsArgs {
     #[arg(long, allow_hyphen_values = true)]
     pub(crate) save_every: Option<f64>,
     /// Seed for the noise functions (RANDOM, NORMAL) that give no seed of their own
-    #[arg(long)]
+    #[arg(long, value_parser = parse_seed)]
     pub(crate) seed: Option<u64>,
     /// rk45's relative error tolerance per step (default 1e-6)
     #[arg(long, allow_hyphen_values = true)]
@@ -155,6 +155,15 @@ pub(crate) struct RunArgs {
 
 pub(crate) fn trimmed(s: &str) -> Result<String, String> {
     Ok(s.trim().to_string())
+}
+
+/// A run's seed, as the listing takes it: a whole number from 0 to 2^53 - 1.
+pub(crate) fn parse_seed(s: &str) -> Result<u64, String> {
+    let mut seeds = stockflow::sim::SettingsOverride::default();
+    seeds
+        .set("seed", s.trim())
+        .map_err(|_| format!("`{s}` is not a whole number from 0 to 2^53 - 1"))?;
+    Ok(seeds.seed.expect("a seed was set"))
 }
 
 /// A tolerance: a finite number from 0 up.

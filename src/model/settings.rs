@@ -181,7 +181,7 @@ impl FileSettings {
             ),
             SettingError::NotASeed => Diagnostic::error(
                 span,
-                format!("seed must be a whole number from 0 to 2^53, found {text}"),
+                format!("seed must be a whole number from 0 to 2^53 - 1, found {text}"),
                 "expected a whole number",
             ),
             SettingError::UnknownMethod => Diagnostic::error(

@@ -1,6 +1,6 @@
 //! Run settings: what the listing says, overridden by the command line, then checked.
 
-use crate::builtins::Window;
+use crate::builtins::{self, Window};
 pub use crate::model::settings::SettingsOverride;
 use crate::model::{FileSettings, Method};
 
@@ -187,7 +187,7 @@ impl TimeGrid {
     }
 
     pub fn new(start: f64, dt: f64, steps: u64, save_stride: u64) -> Self {
-        let per_unit = whole_multiple(1.0, dt).map(|m| m as f64);
+        let per_unit = builtins::per_unit(dt);
         TimeGrid {
             start,
             dt,
@@ -209,10 +209,7 @@ impl TimeGrid {
 
     /// The time at step `n` (fractional `n` for integrator stages).
     pub fn at(&self, n: f64) -> f64 {
-        match self.per_unit {
-            Some(m) => self.start + n / m,
-            None => self.start + n * self.dt,
-        }
+        builtins::spaced(self.start, self.dt, self.per_unit, n)
     }
 }
 

@@ -326,7 +326,7 @@ fn rule_words(rule: Rule) -> &'static str {
         }
         Rule::settings | Rule::settings_kw => "`settings`",
         Rule::EOI => "the end of the listing",
-        Rule::name => "a name",
+        Rule::name | Rule::init_fn => "a name",
         Rule::number => "a number",
         Rule::expr | Rule::call | Rule::neg | Rule::pos | Rule::not => "an expression",
         Rule::add

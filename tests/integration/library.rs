@@ -263,11 +263,18 @@ fn previous_breaks_a_loop_and_initial_holds_the_start() {
     let text = "settings stop = 4, dt = 1
 aux COUNT = PREVIOUS(COUNT, 0) + 1
 aux LAST = PREVIOUS(TIME)
-aux FIRST = INITIAL(10 + TIME)";
+aux FIRST = INITIAL(10 + TIME)
+aux ALSO_FIRST = INIT (10 + TIME)
+init L = 2
+flow L = +dt*1
+aux LATER = init(L)";
     let table = run(text);
     assert_eq!(column(&table, "COUNT"), vec![1.0, 2.0, 3.0, 4.0, 5.0]);
     assert_eq!(column(&table, "LAST"), vec![0.0, 0.0, 1.0, 2.0, 3.0]);
     assert_eq!(column(&table, "FIRST"), vec![10.0; 5]);
+    // INIT, Powersim's spelling, though `init` also starts a level's equation.
+    assert_eq!(column(&table, "ALSO_FIRST"), vec![10.0; 5]);
+    assert_eq!(column(&table, "LATER"), vec![2.0; 5]);
 }
 
 #[test]
