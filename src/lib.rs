@@ -403,9 +403,22 @@ impl Session {
             RunError::Cancelled { time } => {
                 Failure::Other(format!("run cancelled at TIME = {time}"))
             }
-            RunError::StepTooSmall { time } => Failure::Other(format!(
-                "run stopped: rk45 cannot meet its tolerance at TIME = {time} even with its smallest step (1e-12 of dt, or 16 units in the last place of TIME, which cannot resolve less); loosen --rtol/--atol or check the model there"
-            )),
+            RunError::StepTooSmall { time, var } => {
+                let message = format!(
+                    "run stopped: rk45 cannot meet its tolerance at TIME = {time} even with its smallest step (1e-12 of dt, or 16 units in the last place of TIME, which cannot resolve less)"
+                );
+                let advice = "loosen --rtol/--atol, use ros2 if the model is stiff, or check the model there";
+                match var.map(|v| &self.model.vars[v]) {
+                    Some(level) => {
+                        let span = level.flow.as_ref().map_or(level.span, |(_, s)| *s);
+                        Failure::Run(Box::new(
+                            Diagnostic::error(span, message, "its error is largest in this level")
+                                .with_note(advice),
+                        ))
+                    }
+                    None => Failure::Other(format!("{message}; {advice}")),
+                }
+            }
             RunError::Singular { time } => Failure::Other(format!(
                 "run stopped: the implicit method's linear system is singular at TIME = {time}"
             )),

@@ -14,6 +14,8 @@ pub struct Control {
     step: f64,
     pub accepted: u64,
     pub rejected: u64,
+    /// The level with the largest error in the last step tried, named if steps run out.
+    worst: usize,
 }
 
 impl Control {
@@ -23,6 +25,7 @@ impl Control {
             atol: settings.atol,
             step: dt,
             accepted: 0,
+            worst: 0,
             rejected: 0,
         }
     }
@@ -111,7 +114,8 @@ impl Simulation<'_> {
             // A step TIME cannot resolve would not move it (far from 0, as at 1e15).
             let smallest = (1e-12 * span).max(16.0 * ulp(at));
             if !last && h < smallest {
-                return Err(blocked.unwrap_or(RunError::StepTooSmall { time: at }));
+                let var = self.program.rates.get(self.control.worst).map(|r| r.1);
+                return Err(blocked.unwrap_or(RunError::StepTooSmall { time: at, var }));
             }
             match self.try_step(at, if last { remaining } else { h })? {
                 Ok(error) if error <= 1.0 => {
@@ -158,12 +162,16 @@ impl Simulation<'_> {
             }
         }
         // The levels now hold the fifth-order solution (stage 7's point).
-        let mut sum = 0.0;
+        let (mut sum, mut largest) = (0.0, 0.0);
         for i in 0..count {
             let estimate: f64 = (0..7).map(|j| E[j] * self.stages.k[j][i]).sum::<f64>() * h;
             let (old, new) = (self.stages.start[i], self.values[first + i]);
             let scale = self.control.atol + self.control.rtol * old.abs().max(new.abs());
-            sum += (estimate / scale).powi(2);
+            let term = (estimate / scale).powi(2);
+            if term > largest {
+                (largest, self.control.worst) = (term, i);
+            }
+            sum += term;
         }
         Ok(Ok((sum / count.max(1) as f64).sqrt()))
     }

@@ -33,6 +33,8 @@ pub enum RunError {
     /// The adaptive method could not meet its tolerance with any reasonable step.
     StepTooSmall {
         time: f64,
+        /// The level whose error was largest in the last step tried.
+        var: Option<VarId>,
     },
     /// The caller asked the run to stop (Ctrl-C in the REPL).
     Cancelled {

@@ -103,6 +103,17 @@ impl RunSettings {
                 format!("stop time {stop} is before start time {start}"),
             );
         }
+        // Below this TIME would not move, or not evenly, from one step to the next.
+        let far = start.abs().max(stop.abs());
+        let spacing = far.next_up() - far;
+        if dt < RESOLVED * spacing {
+            return fail(
+                "dt",
+                format!(
+                    "dt = {dt} is too small for times near {far:e}, where the doubles are {spacing:e} apart: TIME could not resolve it (dt must be at least {RESOLVED} times that)"
+                ),
+            );
+        }
         let steps = (stop - start) / dt;
         if steps > MAX_STEPS {
             return fail(
@@ -140,6 +151,9 @@ pub struct SettingsError {
     /// Stop or dt was given nowhere (a listing may leave them to the command line).
     pub missing: bool,
 }
+
+/// How many of the doubles' spacing at the run's times dt must span at least.
+const RESOLVED: f64 = 16.0;
 
 /// The most steps a run may take: beyond this, step counts stop being exact in an f64.
 const MAX_STEPS: f64 = 1e15;
