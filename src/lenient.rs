@@ -492,8 +492,8 @@ fn canonical(
 /// Names used but defined nowhere: the paste lost them.
 fn undefined(found: &[Found]) -> Vec<String> {
     let defined: HashSet<String> = found.iter().map(|f| f.name.to_ascii_uppercase()).collect();
-    // Each missing name with its users, in the order first met.
-    let mut users: Vec<(String, Vec<String>)> = Vec::new();
+    // Each missing name with the line it is first used on and its users, in the order met.
+    let mut users: Vec<(String, usize, Vec<String>)> = Vec::new();
     let mut index: HashMap<String, usize> = HashMap::new();
     let mut listed: HashSet<(usize, String)> = HashSet::new();
     for f in found {
@@ -506,19 +506,19 @@ fn undefined(found: &[Found]) -> Vec<String> {
                 || ["AND", "OR", "NOT"].contains(&upper.as_str());
             if t.kind == Kind::Name && !known {
                 let k = *index.entry(upper).or_insert_with(|| {
-                    users.push((t.text.clone(), Vec::new()));
+                    users.push((t.text.clone(), t.line, Vec::new()));
                     users.len() - 1
                 });
                 if listed.insert((k, f.name.clone())) {
-                    users[k].1.push(f.name.clone());
+                    users[k].2.push(f.name.clone());
                 }
             }
         }
     }
     users
         .into_iter()
-        .map(|(name, who)| {
-            format!("`{name}` is used by {} but defined nowhere (the paste may have lost it): add a line such as `const {name} = ...`", who.join(", "))
+        .map(|(name, line, who)| {
+            format!("`{name}` is used by {} (first on line {line}) but defined nowhere (the paste may have lost it): add a line such as `const {name} = ...`", who.join(", "))
         })
         .collect()
 }

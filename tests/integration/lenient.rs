@@ -85,7 +85,7 @@ fn a_name_the_paste_lost_is_named_with_its_users() {
     assert_eq!(
         fixed.problems,
         vec![
-            "`U12MAX` is used by U13 but defined nowhere (the paste may have lost it): add a line such as `const U12MAX = ...`"
+            "`U12MAX` is used by U13 (first on line 51) but defined nowhere (the paste may have lost it): add a line such as `const U12MAX = ...`"
         ]
     );
 }
