@@ -5,7 +5,7 @@ use super::*;
 use crate::builtins::graph::Table;
 use crate::builtins::{Builtin, Timing};
 use crate::diagnostic::{Diagnostic, closest};
-use crate::syntax::ast::{self, Equation, EquationKind, ExprKind, Listing, Statement};
+use crate::syntax::ast::{self, Equation, EquationKind, ExprKind, Listing, Setting, Statement};
 
 /// A model with the warnings found while building it.
 #[derive(Debug, Clone)]
@@ -22,10 +22,12 @@ pub fn build(listing: &Listing) -> Result<Built, Vec<Diagnostic>> {
     let mut index: HashMap<String, VarId> = HashMap::new();
     for statement in &listing.statements {
         match statement {
-            Statement::Settings(list) => list
-                .iter()
-                .filter_map(|s| settings.apply(s).err())
-                .for_each(|e| errors.push(e)),
+            Statement::Settings(list) => {
+                errors.extend(repeated_settings(list));
+                list.iter()
+                    .filter_map(|s| settings.apply(s).err())
+                    .for_each(|e| errors.push(e));
+            }
             Statement::Equation(eq) => {
                 if let Err(e) = declare(eq, &mut decls, &mut index) {
                     errors.push(e);
@@ -176,6 +178,30 @@ fn declare<'a>(
         EquationKind::Aux | EquationKind::Const => decl.value = Some(eq),
     }
     Ok(())
+}
+
+/// A key set twice in one `settings` line, surely a slip. (A later line may set a key again:
+/// the REPL adds typed settings lines that way.)
+fn repeated_settings(list: &[Setting]) -> Vec<Diagnostic> {
+    let mut seen: Vec<&Setting> = Vec::new();
+    let mut errors = Vec::new();
+    for setting in list {
+        let first = seen
+            .iter()
+            .find(|s| s.key.text.eq_ignore_ascii_case(&setting.key.text));
+        match first {
+            Some(first) => errors.push(
+                Diagnostic::error(
+                    setting.span,
+                    format!("setting `{}` is given twice in this line", setting.key.text),
+                    "set again here",
+                )
+                .with_related(first.span, "first set"),
+            ),
+            None => seen.push(setting),
+        }
+    }
+    errors
 }
 
 pub(super) struct Resolver<'a> {
