@@ -551,8 +551,17 @@ impl Lowerer<'_> {
             return fail("this delay changes during the run".to_string());
         };
         let steps = (delay / dt).round();
-        if !(1.0..=MAX_PIPELINE_STEPS).contains(&steps) || (delay / dt - steps).abs() > 1e-9 * steps
-        {
+        if steps > MAX_PIPELINE_STEPS {
+            return Err(Diagnostic::error(
+                hidden.span,
+                format!(
+                    "a pipeline (DELAYPPL) holds at most {MAX_PIPELINE_STEPS:e} steps: delay {delay:e} is {:e} steps of dt = {dt}",
+                    delay / dt
+                ),
+                "this delay is too long for its time step",
+            ));
+        }
+        if steps < 1.0 || (delay / dt - steps).abs() > 1e-9 * steps {
             return fail(format!(
                 "delay {delay} is {} steps of dt = {dt}",
                 delay / dt
