@@ -211,10 +211,17 @@ pub(crate) fn loops(
 
 pub(crate) static CANCEL: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
-/// Ctrl-C and SIGTERM set `CANCEL` instead of ending the process (once per process; a
-/// second call changes nothing).
+/// Ctrl-C and SIGTERM set `CANCEL` instead of ending the process, so that a run stops at its
+/// next progress report and removes its temporary file; a second one, for a run whose steps
+/// are slow to reach a report, ends the process at once (130, as a shell reports SIGINT).
+/// Installed once per process; a second call changes nothing.
 fn catch_interrupts() {
-    let _ = ctrlc::set_handler(|| CANCEL.store(true, std::sync::atomic::Ordering::Relaxed));
+    let _ = ctrlc::set_handler(|| {
+        if CANCEL.swap(true, std::sync::atomic::Ordering::Relaxed) {
+            stockflow::output::csv::remove_unfinished();
+            std::process::exit(130);
+        }
+    });
 }
 
 pub(crate) fn repl(file: &str, lenient: bool) -> Outcome {
@@ -398,6 +405,8 @@ pub(crate) fn print_stdout(text: &str) {
 }
 
 pub(crate) fn run(args: RunArgs) -> Outcome {
+    // Before any output file is made, so that an interrupt always finds it to remove.
+    catch_interrupts();
     let session = open(&args.file, args.lenient)?;
     let request = args.settings.request(args.vars);
     if let Ok(Some(warning)) = session.stability_warning(&request) {
@@ -578,7 +587,8 @@ pub(crate) fn draw(curves: &Curves, path: &Path, options: &PlotOptions) -> Resul
         let _ = std::fs::remove_file(&temp);
         return Err(plain(e));
     }
-    std::fs::rename(&temp, file.temp_path()).map_err(cannot)?;
+    std::fs::rename(&temp, file.temp_path())
+        .map_err(|e| plain(format!("cannot write {}: {e}", path.display())))?;
     file.commit().map_err(cannot)
 }
 

@@ -65,6 +65,40 @@ impl<W: Write> Sink for CsvSink<W> {
 pub struct AtomicFile {
     path: PathBuf,
     temp: tempfile::NamedTempFile,
+    _listed: Unfinished,
+}
+
+/// The temporary files of the `AtomicFile`s alive, for `remove_unfinished`.
+static UNFINISHED: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+fn unfinished() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
+    UNFINISHED
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// Removes the temporary file of every `AtomicFile` not yet committed or dropped: for a
+/// process that must end at once (a second Ctrl-C), which runs no destructors.
+pub fn remove_unfinished() {
+    for path in unfinished().drain(..) {
+        let _ = std::fs::remove_file(path);
+    }
+}
+
+/// A temporary file's place in `UNFINISHED`, given up with its `AtomicFile`.
+struct Unfinished(PathBuf);
+
+impl Unfinished {
+    fn list(path: &Path) -> Unfinished {
+        unfinished().push(path.to_path_buf());
+        Unfinished(path.to_path_buf())
+    }
+}
+
+impl Drop for Unfinished {
+    fn drop(&mut self) {
+        unfinished().retain(|p| *p != self.0);
+    }
 }
 
 impl AtomicFile {
@@ -101,7 +135,12 @@ impl AtomicFile {
         if let Ok(existing) = std::fs::metadata(&path) {
             std::fs::set_permissions(temp.path(), existing.permissions())?;
         }
-        Ok(AtomicFile { path, temp })
+        let _listed = Unfinished::list(temp.path());
+        Ok(AtomicFile {
+            path,
+            temp,
+            _listed,
+        })
     }
 
     /// Where the file is being written until `commit`, for writers that want a path.

@@ -266,11 +266,9 @@ fn a_figure_that_cannot_be_made_leaves_the_csv_as_it_was() {
 fn an_interrupted_run_leaves_no_file() {
     let dir = tempfile::tempdir().unwrap();
     let listing = dir.path().join("long.lst");
-    std::fs::write(
-        &listing,
-        "settings stop = 1e9, dt = 1\ninit X = 1\nflow X = -dt*X/1e6\n",
-    )
-    .unwrap();
+    // Few rows, so that the run would take long but write little if the signal were lost.
+    let text = "settings stop = 1e9, dt = 1, save_every = 1e6\ninit X = 1\nflow X = -dt*X/1e6\n";
+    std::fs::write(&listing, text).unwrap();
     let csv = dir.path().join("long.csv");
     std::fs::write(&csv, "old").unwrap();
     let child = std::process::Command::new(env!("CARGO_BIN_EXE_stockflow"))
@@ -283,13 +281,12 @@ fn an_interrupted_run_leaves_no_file() {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    // Once the temporary file is there, the run is about to start, its handler set.
+    // Once the temporary file is there, the handler (set before it) is too.
     let started = std::time::Instant::now();
     while std::fs::read_dir(dir.path()).unwrap().count() < 3 {
         assert!(started.elapsed().as_secs() < 60, "the run never started");
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
-    std::thread::sleep(std::time::Duration::from_millis(200));
     // SAFETY: signalling a child this test started and has not yet waited for.
     unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
     let out = child.wait_with_output().unwrap();
