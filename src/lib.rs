@@ -405,7 +405,7 @@ impl Session {
             }
             RunError::StepTooSmall { time, var } => {
                 let message = format!(
-                    "run stopped: rk45 cannot meet its tolerance at TIME = {time} even with its smallest step (1e-12 of dt, or 16 units in the last place of TIME, which cannot resolve less)"
+                    "run stopped: rk45 cannot meet its tolerance at TIME = {time} even with its smallest step (1e-12 of the interval it is crossing, or 16 units in the last place of TIME, which cannot resolve less)"
                 );
                 let advice = "loosen --rtol/--atol, use ros2 if the model is stiff, or check the model there";
                 match var.map(|v| &self.model.vars[v]) {

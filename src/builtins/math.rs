@@ -38,6 +38,14 @@ pub fn spaced(origin: f64, step: f64, per_unit: Option<f64>, i: f64) -> f64 {
     }
 }
 
+/// Where `t` falls among the points of `spaced`, as a fractional index: its inverse.
+pub fn index_of(origin: f64, step: f64, per_unit: Option<f64>, t: f64) -> f64 {
+    match per_unit {
+        Some(m) => (t - origin) * m,
+        None => (t - origin) / step,
+    }
+}
+
 /// The span of time a step stands for, `[from, to)`: from half a step before its TIME to half
 /// a step after, the ends computed from the step's number on the grid (`TimeGrid::window`)
 /// rather than from TIME and dt, so that each step's `to` is the next step's `from`: the

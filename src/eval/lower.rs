@@ -49,8 +49,9 @@ pub struct Lowered {
     pub tables: Vec<Table>,
     /// How many hidden states the model has (their slots end the layout).
     pub hidden_count: usize,
-    /// Times where STEP and RAMP with constant times change (STEP at `t0 - dt/2`, where its
-    /// half-step rule flips), sorted: an adaptive method must not step across them.
+    /// Times where STEP and RAMP with constant times change (STEP half a step before `t0`
+    /// along the grid, where the end of TIME's window passes it), sorted: an adaptive
+    /// method must not step across them.
     pub breaks: Vec<f64>,
 }
 
@@ -147,7 +148,7 @@ pub fn lower(
         fixed: &constant,
         values: &values,
     };
-    let breaks = break_times(&nodes, constants, fixed.dt);
+    let breaks = break_times(&nodes, constants, fixed.start, fixed.dt);
     let (step_ops, output_ops) = split_outputs(
         &nodes,
         &values,
@@ -312,11 +313,17 @@ fn cannot_fail(nodes: &[Node], a: Arg, hidden: &std::ops::Range<usize>, values: 
     })
 }
 
-fn break_times(nodes: &[Node], constants: Constants, dt: f64) -> Vec<f64> {
+fn break_times(nodes: &[Node], constants: Constants, start: f64, dt: f64) -> Vec<f64> {
+    // As `TimeGrid::edge_after` computes the end of a time's window, turned around.
+    let per_unit = builtins::per_unit(dt);
+    let flip = |t0| {
+        let n = builtins::index_of(start, dt, per_unit, t0);
+        builtins::spaced(start, dt, per_unit, n - 0.5)
+    };
     let mut times: Vec<f64> = nodes
         .iter()
         .filter_map(|node| match *node {
-            Node::Step(_, t0) => constants.value(t0).map(|t| t - dt / 2.0),
+            Node::Step(_, t0) => constants.value(t0).map(flip),
             Node::Ramp(_, t0) => constants.value(t0),
             _ => None,
         })

@@ -2,8 +2,8 @@
 //! differentiates.
 
 use super::run::{Quantity, RunError, Simulation, eval_each};
-use crate::eval::TIME_SLOT;
 use crate::eval::compile::CompiledKind;
+use crate::eval::{EDGE_SLOT, TIME_SLOT};
 use crate::model::VarId;
 use nalgebra::DMatrix;
 
@@ -145,8 +145,7 @@ impl Simulation<'_> {
             return self.rates_at(x, out);
         }
         saved.copy_from_slice(&self.values);
-        let time = self.values[TIME_SLOT as usize];
-        let result = self.frozen_rates(x, time, &[], &[], out);
+        let result = self.frozen_rates(x, self.clock(), &[], &[], out);
         self.values.copy_from_slice(saved);
         result
     }
@@ -164,14 +163,14 @@ impl Simulation<'_> {
 
     fn rates_with_derivatives(&mut self, x: &[f64], out: &mut [f64]) -> Result<(), LinearError> {
         let derivatives = self.derivative_slots()?;
-        let time = self.values[TIME_SLOT as usize];
+        let clock = self.clock();
         let m = derivatives.len();
         // The DERIVN values D must equal the derivatives G(D) they imply (they may feed their
         // own rates): Newton's method on G(D) - D, with G's Jacobian by differences.
         let mut estimate = vec![0.0; m];
         let mut previous = f64::INFINITY;
         for _ in 0..MAX_ITERATIONS {
-            let implied = self.implied_derivatives(x, time, &derivatives, &estimate, out)?;
+            let implied = self.implied_derivatives(x, clock, &derivatives, &estimate, out)?;
             let residual: Vec<f64> = implied.iter().zip(&estimate).map(|(g, d)| g - d).collect();
             let size = residual
                 .iter()
@@ -181,7 +180,7 @@ impl Simulation<'_> {
             // Newton converges in one step on linear feedback; it stops when the residual
             // reaches the noise of the differences (it no longer halves).
             if size <= 1e-14 || (size > 0.5 * previous && size <= SETTLED) {
-                return self.frozen_rates(x, time, &derivatives, &estimate, out);
+                return self.frozen_rates(x, clock, &derivatives, &estimate, out);
             }
             previous = size;
             let mut newton = DMatrix::<f64>::zeros(m, m);
@@ -189,7 +188,7 @@ impl Simulation<'_> {
                 let step = 1e-6 * estimate[j].abs().max(1.0);
                 let mut moved = estimate.clone();
                 moved[j] += step;
-                let shifted = self.implied_derivatives(x, time, &derivatives, &moved, out)?;
+                let shifted = self.implied_derivatives(x, clock, &derivatives, &moved, out)?;
                 for i in 0..m {
                     newton[(i, j)] = (shifted[i] - implied[i]) / step - f64::from(u8::from(i == j));
                 }
@@ -222,20 +221,20 @@ impl Simulation<'_> {
     fn implied_derivatives(
         &mut self,
         x: &[f64],
-        time: f64,
+        clock: Clock,
         derivatives: &[(usize, usize)],
         values: &[f64],
         out: &mut [f64],
     ) -> Result<Vec<f64>, LinearError> {
-        let h = FLOW_STEP * time.abs().max(1.0);
-        self.frozen_rates(x, time, derivatives, values, out)?;
+        let h = FLOW_STEP * clock.time.abs().max(1.0);
+        self.frozen_rates(x, clock, derivatives, values, out)?;
         let flow = out.to_vec();
         let along = |h: f64| -> Vec<f64> { x.iter().zip(&flow).map(|(x, f)| x + h * f).collect() };
         let (ahead, behind) = (along(h), along(-h));
         let mut implied = Vec::with_capacity(derivatives.len());
         for &(_, op) in derivatives {
-            let a = self.argument_at(&ahead, time + h, op, derivatives, values)?;
-            let b = self.argument_at(&behind, time - h, op, derivatives, values)?;
+            let a = self.argument_at(&ahead, clock.moved(h), op, derivatives, values)?;
+            let b = self.argument_at(&behind, clock.moved(-h), op, derivatives, values)?;
             implied.push((a - b) / (2.0 * h));
         }
         Ok(implied)
@@ -257,15 +256,24 @@ impl Simulation<'_> {
         Ok(slots)
     }
 
+    /// TIME and its window's end as they stand.
+    fn clock(&self) -> Clock {
+        Clock {
+            time: self.values[TIME_SLOT as usize],
+            edge: self.values[EDGE_SLOT as usize],
+        }
+    }
+
     fn frozen_rates(
         &mut self,
         x: &[f64],
-        time: f64,
+        clock: Clock,
         derivatives: &[(usize, usize)],
         values: &[f64],
         out: &mut [f64],
     ) -> Result<(), LinearError> {
-        self.set_time_off_grid(time);
+        self.values[TIME_SLOT as usize] = clock.time;
+        self.values[EDGE_SLOT as usize] = clock.edge;
         let first = self.program.first_level;
         self.values[first..first + x.len()].copy_from_slice(x);
         for (&(slot, _), &v) in derivatives.iter().zip(values) {
@@ -287,16 +295,33 @@ impl Simulation<'_> {
     fn argument_at(
         &mut self,
         state: &[f64],
-        time: f64,
+        clock: Clock,
         op: usize,
         derivatives: &[(usize, usize)],
         values: &[f64],
     ) -> Result<f64, LinearError> {
         let mut scratch = vec![0.0; state.len()];
-        self.frozen_rates(state, time, derivatives, values, &mut scratch)?;
+        self.frozen_rates(state, clock, derivatives, values, &mut scratch)?;
         match &self.program.step.ops[op].kind {
             CompiledKind::Derivn { arg, .. } => Ok(arg.eval(&self.values)),
             _ => unreachable!("derivative_slots points at DERIVN ops"),
+        }
+    }
+}
+
+/// TIME and the end of its step's window, moved together along the flow: at the step's own
+/// TIME the window's end stays the grid's, so that STEP is what the run sees there.
+#[derive(Clone, Copy)]
+struct Clock {
+    time: f64,
+    edge: f64,
+}
+
+impl Clock {
+    fn moved(self, h: f64) -> Clock {
+        Clock {
+            time: self.time + h,
+            edge: self.edge + h,
         }
     }
 }

@@ -427,11 +427,10 @@ impl<'p> Simulation<'p> {
         self.values[EDGE_SLOT as usize] = self.grid.at(n + 0.5);
     }
 
-    /// TIME off the grid (the adaptive method's stages, linearization), with its window's
-    /// end at `time + dt/2`.
+    /// TIME off the grid (the adaptive method's stages), with its window's end.
     pub(super) fn set_time_off_grid(&mut self, time: f64) {
         self.values[TIME_SLOT as usize] = time;
-        self.values[EDGE_SLOT as usize] = time + self.grid.dt / 2.0;
+        self.values[EDGE_SLOT as usize] = self.grid.edge_after(time);
     }
 
     pub fn time(&self) -> f64 {

@@ -221,6 +221,13 @@ impl TimeGrid {
         }
     }
 
+    /// The end of the window of a time off the grid (an adaptive method's stage): half a
+    /// step on along the grid, so that STEP turns on where `docs/simulation.md` says.
+    pub fn edge_after(&self, time: f64) -> f64 {
+        let n = builtins::index_of(self.start, self.dt, self.per_unit, time);
+        self.at(n + 0.5)
+    }
+
     /// The time at step `n` (fractional `n` for integrator stages).
     pub fn at(&self, n: f64) -> f64 {
         builtins::spaced(self.start, self.dt, self.per_unit, n)
@@ -301,8 +308,12 @@ mod tests {
             let grid = settings(start, start + 1000.0 * dt, dt, dt).grid().unwrap();
             for n in 0..1000 {
                 let (window, time) = (grid.window(n), grid.at(n as f64));
-                assert_eq!(window.to, grid.window(n + 1).from, "{start} {dt} {n}");
                 assert!(window.from < time && time < window.to, "{start} {dt} {n}");
+                let half = |d: f64| (d - dt / 2.0).abs() <= 1e-9 * dt;
+                assert!(
+                    half(time - window.from) && half(window.to - time),
+                    "{start} {dt} {n}"
+                );
             }
         }
     }

@@ -58,6 +58,22 @@ fn ship_jacobian_is_the_one_lapack_was_given() {
 }
 
 #[test]
+fn linearization_sees_step_as_the_run_does_at_its_time() {
+    // STEP(1, 0.15) with dt 0.1 is off at step 0.1 (0.15 ends that step's window) and on at 0.2.
+    let text = "settings stop = 1, dt = 0.1\ninit X = 1\nflow X = -dt*STEP(1, 0.15)*X";
+    for (at, eigenvalue) in [(0.1, 0.0), (0.2, -1.0)] {
+        let (linear, _) = session(text)
+            .linearize(&RunRequest::default(), Some(at))
+            .unwrap();
+        let z = linear.modes[0].eigenvalue;
+        assert!(
+            close(z.re, eigenvalue, 1e-9, 1e-12) && z.im == 0.0,
+            "at {at}: {z}"
+        );
+    }
+}
+
+#[test]
 fn damped_oscillator_eigenvalues_are_exact() {
     // x'' + 2 zeta w x' + w^2 x = 0: lambda = -zeta w +- i w sqrt(1 - zeta^2).
     let (w, zeta) = (3.0_f64, 0.2_f64);

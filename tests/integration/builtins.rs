@@ -136,6 +136,29 @@ fn step_and_pulse_place_every_event_on_the_same_single_step() {
 }
 
 #[test]
+fn every_method_puts_a_step_on_a_window_end_on_the_later_step() {
+    // 0.15 is where the windows of the steps at 0.1 and 0.2 meet (dt 0.1): the STEP belongs
+    // to step 0.2, as does one a double later, under every method alike (rk45 and ros2 once
+    // turned it on early or late for one of the two).
+    let level = |t0: &str, method| {
+        let text =
+            format!("settings stop = 0.4, dt = 0.1\ninit X = 1\nflow X = -dt*STEP(10, {t0})*X");
+        column(&run_with(&text, &with_method(method)), "X")
+    };
+    for method in [
+        Method::Euler,
+        Method::Rk2,
+        Method::Rk4,
+        Method::Rk45,
+        Method::Ros2,
+    ] {
+        let x = level("0.15", method);
+        assert_eq!(x[1], 1.0, "{method:?}: X at 0.1");
+        assert_eq!(x, level("0.15000000000000002", method), "{method:?}");
+    }
+}
+
+#[test]
 fn ramp_rises_from_its_start() {
     assert_eq!(
         series("RAMP(2, 1.5)", 3.0, 0.5),
