@@ -3,6 +3,7 @@
 //! repair. Rules: docs/lenient.md.
 
 use crate::model::build::{split_terms, strip_dt};
+use crate::report::lines;
 use crate::syntax::ast::ExprKind;
 use crate::syntax::parse::parse_expr;
 use std::collections::{HashMap, HashSet};
@@ -98,7 +99,7 @@ fn is_settings(line: &str) -> bool {
 
 fn lex(text: &str, repairs: &mut Vec<Repair>) -> Vec<Token> {
     let mut tokens = Vec::new();
-    for (n, line) in text.lines().enumerate() {
+    for (n, line) in lines(text).enumerate() {
         let line_no = n + 1;
         if is_settings(line) {
             continue;
@@ -154,7 +155,9 @@ fn lex(text: &str, repairs: &mut Vec<Repair>) -> Vec<Token> {
                 Kind::Symbol
             };
             let text: String = chars[start..i].iter().collect();
-            let kind = if kind == Kind::Name && is_keyword(&text) {
+            // `INIT(x)` is the function (Powersim's INITIAL), as the grammar reads it.
+            let call = chars[i..].iter().find(|c| !c.is_whitespace()) == Some(&'(');
+            let kind = if kind == Kind::Name && is_keyword(&text) && !call {
                 Kind::Keyword
             } else {
                 kind
@@ -424,7 +427,7 @@ pub fn fix(text: &str) -> Fixed {
         }
     }
     problems.extend(undefined(&found));
-    if found.is_empty() && text.lines().any(|l| !l.trim().is_empty() && !is_prose(l)) {
+    if found.is_empty() && lines(text).any(|l| !l.trim().is_empty() && !is_prose(l)) {
         problems.push("no equations found: nothing of the form `NAME = expression`".into());
     }
     if let Some(first) = tokens.iter().find(|t| t.kind != Kind::Keyword)
@@ -444,8 +447,7 @@ pub fn fix(text: &str) -> Fixed {
         });
     }
     repairs.sort_by_key(|r| r.line);
-    let settings: String = text
-        .lines()
+    let settings: String = lines(text)
         .filter(|l| is_settings(l))
         .map(|l| format!("{}\n", l.trim()))
         .collect();

@@ -15,7 +15,8 @@ pub fn golden_path(model: &Path) -> PathBuf {
 }
 
 /// Every `*.lst` under `paths` (directories searched recursively, links to folders not
-/// followed), sorted. A path given that does not exist, or is not a listing, is an error.
+/// followed), sorted. A path given that does not exist is an error; other files given are
+/// passed over, so that `models/*` takes the listings among them.
 pub fn find_models(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
     let mut found = Vec::new();
     for path in paths {
@@ -27,16 +28,15 @@ pub fn find_models(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
 }
 
 fn collect(path: &Path, found: &mut Vec<PathBuf>) -> std::io::Result<()> {
-    let refused = |why: &str| Err(std::io::Error::other(why.to_string()));
     if path.is_dir() {
         walk(path, found)
     } else if !path.exists() {
-        refused("no such file or directory")
-    } else if is_listing(path) {
-        found.push(path.to_path_buf());
-        Ok(())
+        Err(std::io::Error::other("no such file or directory"))
     } else {
-        refused("not a listing (*.lst)")
+        if is_listing(path) {
+            found.push(path.to_path_buf());
+        }
+        Ok(())
     }
 }
 

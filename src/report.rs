@@ -97,7 +97,7 @@ impl Source {
 
 /// The lines of `text`, each without its line break (`\n`, `\r\n` or `\r`); the text after the
 /// last break is a line even when empty, so that an offset at the very end has one.
-fn lines(text: &str) -> impl DoubleEndedIterator<Item = &str> {
+pub(crate) fn lines(text: &str) -> impl DoubleEndedIterator<Item = &str> {
     text.split('\n')
         .flat_map(|line| line.strip_suffix('\r').unwrap_or(line).split('\r'))
 }

@@ -440,6 +440,12 @@ mod tests {
     }
 
     #[test]
+    fn a_comment_ends_at_a_lone_carriage_return() {
+        let listing = parse_listing("aux A = 1 // one\raux B = 2\r").unwrap();
+        assert_eq!(listing.statements.len(), 2);
+    }
+
+    #[test]
     fn syntax_errors_name_what_they_found_whatever_the_line_breaks() {
         for text in ["aux A = 1\raux B = 2 +)\r", "aux A = 1\r\naux B = 2 +)\r\n"] {
             let err = parse_listing(text).unwrap_err();

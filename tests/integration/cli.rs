@@ -299,6 +299,9 @@ fn an_interrupted_run_leaves_no_file() {
 #[cfg(unix)]
 #[test]
 fn test_finds_listings_past_odd_links_and_refuses_paths_that_are_none() {
+    // `models/*`: the listings among the files given are tested, the rest passed over.
+    let out = stockflow(&["test", "models/bathtub.lst", "models/bathtub.golden.csv"]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
     let dir = tempfile::tempdir().unwrap();
     let root = dir.path();
     for name in ["bathtub.lst", "bathtub.golden.csv"] {
@@ -309,13 +312,9 @@ fn test_finds_listings_past_odd_links_and_refuses_paths_that_are_none() {
     let out = stockflow(&["test", root.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
     assert!(String::from_utf8_lossy(&out.stdout).contains("1 passed, 0 failed"));
-    let typo = root.join("typo.lst");
-    let golden = root.join("bathtub.golden.csv");
-    for (path, why) in [(&typo, "no such file"), (&golden, "not a listing")] {
-        let out = stockflow(&["test", path.to_str().unwrap()]);
-        assert_eq!(out.status.code(), Some(1));
-        assert!(stderr(&out).contains(why), "{}", stderr(&out));
-    }
+    let out = stockflow(&["test", root.join("typo.lst").to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(stderr(&out).contains("no such file"), "{}", stderr(&out));
 }
 
 #[test]

@@ -133,3 +133,15 @@ fn run_lenient_reads_the_paste_directly() {
     assert_eq!(out.stdout, clean.stdout);
     assert!(String::from_utf8_lossy(&out.stderr).contains("read as `init`"));
 }
+
+#[test]
+fn init_as_a_function_and_lone_carriage_returns_survive_the_repair() {
+    let text = "settings stop = 2, dt = 1\rinit L = 2\rflow L = +dt*1\raux A = INIT(L) // first\raux B = 3\r";
+    let fixed = fix(text);
+    assert!(
+        fixed.listing.contains("aux A = INIT(L)\n"),
+        "{}",
+        fixed.listing
+    );
+    assert!(fixed.listing.contains("const B = 3\n"), "{}", fixed.listing);
+}
