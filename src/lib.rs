@@ -390,6 +390,15 @@ impl Session {
                 .filter(|&v| self.model.vars[v].kind != VarKind::Const)
                 .collect(),
         };
+        // A column named twice would make a CSV that no comparison can read.
+        let mut seen = std::collections::HashSet::new();
+        if let Some((i, &v)) = ids.iter().enumerate().find(|&(_, v)| !seen.insert(*v)) {
+            let typed = vars.map_or("", |names| names[i].as_str());
+            return Err(Failure::Usage(format!(
+                "`{typed}` names `{}` a second time in the variables asked for",
+                self.model.vars[v].name
+            )));
+        }
         let names = ids
             .iter()
             .map(|&v| self.model.vars[v].name.clone())

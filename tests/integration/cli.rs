@@ -318,6 +318,17 @@ fn test_finds_listings_past_odd_links_and_refuses_paths_that_are_none() {
 }
 
 #[test]
+fn a_variable_asked_for_twice_is_refused() {
+    let out = stockflow(&["run", "models/bathtub.lst", "--vars", "WATER,water"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        stderr(&out).contains("`water` names `WATER` a second time"),
+        "{}",
+        stderr(&out)
+    );
+}
+
+#[test]
 fn stats_report_the_work() {
     let out = stockflow(&["run", SHIP, "--method", "rk4", "--stats", "--stop", "10"]);
     assert_eq!(out.status.code(), Some(0));
