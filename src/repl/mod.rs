@@ -86,8 +86,12 @@ quit                  leave (also Ctrl-D)
 
 pub struct Repl {
     session: Session,
-    /// The file the model was read from, which `reload` reads again.
+    /// The file the model was read from, and whether through the lenient reader: `reload`
+    /// reads it again so.
     file: String,
+    lenient: bool,
+    /// Equations were typed since the file was read.
+    typed: bool,
     /// Overrides in the order set, by the name as typed.
     overrides: Vec<(String, f64)>,
     settings: SettingsOverride,
@@ -97,9 +101,11 @@ pub struct Repl {
 }
 
 impl Repl {
-    pub fn new(session: Session) -> Repl {
+    pub fn new(session: Session, file: &str, lenient: bool) -> Repl {
         Repl {
-            file: session.source.path.clone(),
+            file: file.to_string(),
+            lenient,
+            typed: false,
             session,
             overrides: Vec::new(),
             settings: SettingsOverride::default(),
@@ -528,15 +534,22 @@ impl Repl {
     }
 
     fn reload(&mut self) -> Reply {
-        let path = &self.file;
-        let typed = self.session.source.path != *path;
-        let dropped = if typed {
+        let path = self.file.clone();
+        let dropped = if self.typed {
             " (typed equations dropped)"
         } else {
             ""
         };
-        match Session::open(path) {
-            Ok(session) => self.replace(session, format!("reloaded {path}{dropped}\n")),
+        let opened = if self.lenient {
+            Session::open_lenient(&path)
+        } else {
+            Session::open(&path).map(|session| (session, String::new()))
+        };
+        match opened {
+            Ok((session, report)) => {
+                self.typed = false;
+                self.replace(session, format!("{report}reloaded {path}{dropped}\n"))
+            }
             Err(failed) => Reply::error(failed.render() + "the previous model stays in force\n"),
         }
     }
@@ -616,6 +629,7 @@ impl Repl {
         let path = format!("{} (with typed equations)", self.file);
         match Session::compile(Source::new(path, text)) {
             Ok(session) => {
+                self.typed = true;
                 let what = if names.is_empty() {
                     "settings line added (settings given to `run` still take precedence)"
                         .to_string()
