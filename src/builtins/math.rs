@@ -323,32 +323,8 @@ mod tests {
         assert_eq!(step(5.0, 2.03, edge(2.0)), 5.0);
         // t0 on a window's end belongs to the next step, as a PULSE's event does.
         assert_eq!(step(5.0, 2.05, 2.05), 0.0);
-        assert_eq!(
-            pulse(
-                1.0,
-                2.05,
-                0.0,
-                Window {
-                    from: 1.95,
-                    to: 2.05
-                },
-                dt
-            ),
-            0.0
-        );
-        assert_eq!(
-            pulse(
-                1.0,
-                2.05,
-                0.0,
-                Window {
-                    from: 2.05,
-                    to: 2.15
-                },
-                dt
-            ),
-            10.0
-        );
+        let single = |from, to| pulse(1.0, 2.05, 0.0, Window { from, to }, dt);
+        assert_eq!((single(1.95, 2.05), single(2.05, 2.15)), (0.0, 10.0));
     }
 
     #[test]
