@@ -76,6 +76,22 @@ impl Diagnostic {
 }
 
 /// Suggests the known name closest to `wanted`, if one is close enough to be a likely typo.
+/// A number as a message shows it: the shortest decimal that reads back to the same double,
+/// in exponent form when it is very large or very small (`1e300`, not 301 digits).
+#[derive(Debug, Clone, Copy)]
+pub struct Number(pub f64);
+
+impl std::fmt::Display for Number {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let x = self.0;
+        if x == 0.0 || !x.is_finite() || (1e-5..1e16).contains(&x.abs()) {
+            write!(f, "{x}")
+        } else {
+            write!(f, "{x:e}")
+        }
+    }
+}
+
 pub fn closest<'a>(wanted: &str, known: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
     nearest(wanted, known, 1).into_iter().next()
 }
@@ -96,4 +112,20 @@ pub fn nearest<'a>(
         .collect();
     close.sort_by_key(|(d, _)| *d);
     close.into_iter().take(count).map(|(_, k)| k).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_are_exact_and_short() {
+        let shown: Vec<String> = [0.125, 1e300, 1e-320, -2.5e-7, 1e15, 0.1 + 0.2, f64::NAN]
+            .iter()
+            .map(|&x| Number(x).to_string())
+            .collect();
+        let expected = ["0.125", "1e300", "1e-320", "-2.5e-7", "1000000000000000"];
+        assert_eq!(shown[..5], expected);
+        assert_eq!(shown[5..], ["0.30000000000000004", "NaN"]);
+    }
 }

@@ -323,7 +323,7 @@ impl Session {
             Some((largest, mode)) if !report.stable() => Some(format!(
                 "warning: dt = {} is outside the stability region of {} for this model (linearized at TIME = {}): \
                  the mode {} needs dt <= {}; the results will be garbage (see `stockflow linearize`)",
-                settings.dt,
+                diagnostic::Number(settings.dt),
                 settings.method.name(),
                 linear.time,
                 output::analysis::eigenvalue(mode),

@@ -1,6 +1,7 @@
 //! Run settings: what the listing says, overridden by the command line, then checked.
 
 use crate::builtins::{self, Window};
+use crate::diagnostic::Number;
 pub use crate::model::settings::SettingsOverride;
 use crate::model::{FileSettings, Method};
 
@@ -83,24 +84,31 @@ impl RunSettings {
             ("save_every", save_every),
         ] {
             if !value.is_finite() {
-                return fail(key, format!("{key} must be a finite number, found {value}"));
+                return fail(
+                    key,
+                    format!("{key} must be a finite number, found {}", Number(value)),
+                );
             }
         }
         if dt <= 0.0 {
-            return fail("dt", format!("dt must be positive, found {dt}"));
+            return fail("dt", format!("dt must be positive, found {}", Number(dt)));
         }
         for (key, value) in [("rtol", self.rtol), ("atol", self.atol)] {
             if !(value.is_finite() && value > 0.0) {
                 return fail(
                     key,
-                    format!("{key} must be a positive number, found {value}"),
+                    format!("{key} must be a positive number, found {}", Number(value)),
                 );
             }
         }
         if stop < start {
             return fail(
                 "stop",
-                format!("stop time {stop} is before start time {start}"),
+                format!(
+                    "stop time {} is before start time {}",
+                    Number(stop),
+                    Number(start)
+                ),
             );
         }
         // Below this TIME would not move, or not evenly, from one step to the next.
@@ -110,7 +118,10 @@ impl RunSettings {
             return fail(
                 "dt",
                 format!(
-                    "dt = {dt} is too small for times near {far:e}, where the doubles are {spacing:e} apart: TIME could not resolve it (dt must be at least {RESOLVED} times that)"
+                    "dt = {} is too small for times near {}, where the doubles are {} apart: TIME could not resolve it (dt must be at least {RESOLVED} times that)",
+                    Number(dt),
+                    Number(far),
+                    Number(spacing)
                 ),
             );
         }
@@ -119,7 +130,8 @@ impl RunSettings {
             return fail(
                 "dt",
                 format!(
-                    "{steps:e} steps of dt = {dt} are more than a run may take ({MAX_STEPS:e})"
+                    "{steps:e} steps of dt = {} are more than a run may take ({MAX_STEPS:e})",
+                    Number(dt)
                 ),
             );
         }
@@ -127,15 +139,20 @@ impl RunSettings {
             return fail(
                 "dt",
                 format!(
-                    "stop - start = {} is not a whole number of dt = {dt} steps",
-                    stop - start
+                    "stop - start = {} is not a whole number of dt = {} steps",
+                    Number(stop - start),
+                    Number(dt)
                 ),
             );
         };
         let Some(save_stride) = whole_multiple(save_every, dt).filter(|&k| k >= 1) else {
             return fail(
                 "save_every",
-                format!("save interval {save_every} is not a positive multiple of dt = {dt}"),
+                format!(
+                    "save interval {} is not a positive multiple of dt = {}",
+                    Number(save_every),
+                    Number(dt)
+                ),
             );
         };
         Ok(TimeGrid::new(start, dt, steps, save_stride))
