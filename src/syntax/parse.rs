@@ -71,16 +71,15 @@ fn check_nesting(text: &str) -> Result<(), Diagnostic> {
 
 /// Parses a single expression (used by tests and tools that evaluate snippets).
 pub fn parse_expr(text: &str) -> Result<Expr, Diagnostic> {
-    let mut pairs = ListingParser::parse(Rule::expr, text).map_err(|e| syntax_error(text, e))?;
-    let pair = pairs.next().expect("the expr rule always yields one pair");
-    let end = pair.as_span().end();
-    if end < text.trim_end().len() {
-        return Err(Diagnostic::error(
-            Span::new(end, text.len()),
-            "unexpected text after the expression",
-            "expected an operator or the end",
-        ));
-    }
+    let mut pairs =
+        ListingParser::parse(Rule::lone_expr, text).map_err(|e| syntax_error(text, e))?;
+    let lone = pairs
+        .next()
+        .expect("the lone_expr rule always yields one pair");
+    let pair = lone
+        .into_inner()
+        .next()
+        .expect("an expression in lone_expr");
     expr(pair)
 }
 
