@@ -568,7 +568,8 @@ impl Lowerer<'_> {
                 "this delay is too long for its time step",
             ));
         }
-        if steps < 1.0 || (delay / dt - steps).abs() > 1e-9 * steps {
+        // Written so that a NaN delay fails it too.
+        if !(steps >= 1.0 && (delay / dt - steps).abs() <= 1e-9 * steps) {
             return fail(format!(
                 "delay {delay} is {} steps of dt = {dt}",
                 delay / dt
