@@ -212,16 +212,32 @@ pub(crate) fn loops(
 pub(crate) static CANCEL: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
 /// Ctrl-C and SIGTERM set `CANCEL` instead of ending the process, so that a run stops at its
-/// next progress report and removes its temporary file; a second one, for a run whose steps
-/// are slow to reach a report, ends the process at once (130, as a shell reports SIGINT).
-/// Installed once per process; a second call changes nothing.
-fn catch_interrupts() {
-    let _ = ctrlc::set_handler(|| {
-        if CANCEL.swap(true, std::sync::atomic::Ordering::Relaxed) {
-            stockflow::output::csv::remove_unfinished();
-            std::process::exit(130);
+/// next progress report and removes its temporary file. Where `grace` is given (a command
+/// that ends with its run), a run whose steps are slow to reach a report is ended after it;
+/// a second signal ends the process at once. Both exit with 130, as a shell reports SIGINT,
+/// the temporary files removed. Installed once per process; a later call changes nothing.
+fn catch_interrupts(grace: Option<std::time::Duration>) {
+    let _ = ctrlc::set_handler(move || {
+        let again = CANCEL.swap(true, std::sync::atomic::Ordering::Relaxed);
+        match (again, grace) {
+            (true, _) => abandon(),
+            (false, Some(grace)) => {
+                std::thread::spawn(move || {
+                    std::thread::sleep(grace);
+                    abandon()
+                });
+            }
+            (false, None) => {}
         }
     });
+}
+
+/// How long a command's run may take to stop on an interrupt before the process ends.
+const GRACE: std::time::Duration = std::time::Duration::from_secs(2);
+
+fn abandon() -> ! {
+    stockflow::output::csv::remove_unfinished();
+    std::process::exit(130)
 }
 
 pub(crate) fn repl(file: &str, lenient: bool) -> Outcome {
@@ -263,7 +279,7 @@ pub(crate) fn interactive(repl: &mut stockflow::repl::Repl, file: &str) -> Outco
     use std::sync::atomic::Ordering;
     use stockflow::repl::complete::ReplHelper;
     // Ctrl-C while a run is going stops the run; at the prompt the editor handles it.
-    catch_interrupts();
+    catch_interrupts(None);
     let mut editor = rustyline::Editor::new()
         .map_err(|e| plain(format!("cannot start the line editor: {e}")))?;
     editor.set_helper(Some(ReplHelper::new(repl.names())));
@@ -406,7 +422,7 @@ pub(crate) fn print_stdout(text: &str) {
 
 pub(crate) fn run(args: RunArgs) -> Outcome {
     // Before any output file is made, so that an interrupt always finds it to remove.
-    catch_interrupts();
+    catch_interrupts(Some(GRACE));
     let session = open(&args.file, args.lenient)?;
     let request = args.settings.request(args.vars);
     if let Ok(Some(warning)) = session.stability_warning(&request) {
@@ -457,7 +473,7 @@ pub(crate) fn run(args: RunArgs) -> Outcome {
 pub(crate) fn progress_bar() -> impl FnMut(u64, u64) -> bool {
     use std::io::IsTerminal;
     use std::sync::atomic::Ordering;
-    catch_interrupts();
+    catch_interrupts(Some(GRACE));
     let terminal = io::stderr().is_terminal();
     let started = std::time::Instant::now();
     let mut bar: Option<indicatif::ProgressBar> = None;

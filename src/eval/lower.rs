@@ -314,12 +314,8 @@ fn cannot_fail(nodes: &[Node], a: Arg, hidden: &std::ops::Range<usize>, values: 
 }
 
 fn break_times(nodes: &[Node], constants: Constants, start: f64, dt: f64) -> Vec<f64> {
-    // As `TimeGrid::edge_after` computes the end of a time's window, turned around.
     let per_unit = builtins::per_unit(dt);
-    let flip = |t0| {
-        let n = builtins::index_of(start, dt, per_unit, t0);
-        builtins::spaced(start, dt, per_unit, n - 0.5)
-    };
+    let flip = |t0| builtins::step_break(start, dt, per_unit, t0);
     let mut times: Vec<f64> = nodes
         .iter()
         .filter_map(|node| match *node {

@@ -90,7 +90,7 @@ pub struct Repl {
     /// reads it again so.
     file: String,
     lenient: bool,
-    /// Equations were typed since the file was read.
+    /// Lines (equations, settings) were typed since the file was read.
     typed: bool,
     /// Overrides in the order set, by the name as typed.
     overrides: Vec<(String, f64)>,
@@ -536,7 +536,7 @@ impl Repl {
     fn reload(&mut self) -> Reply {
         let path = self.file.clone();
         let dropped = if self.typed {
-            " (typed equations dropped)"
+            " (the lines typed since are dropped)"
         } else {
             ""
         };

@@ -203,8 +203,8 @@ impl Simulation<'_> {
     }
 }
 
-/// A time just past `t`: far enough (16 units in the last place) that `TIME + dt/2 > t0`
-/// has flipped for a STEP whose break is `t`, whatever the rounding of `t0 - dt/2`.
+/// A time just past `t`: far enough (16 units in the last place) that a STEP whose break is
+/// `t` (`builtins::step_break`, the last double where it is off) is on there.
 fn just_after(t: f64) -> f64 {
     t + 16.0 * ulp(t)
 }

@@ -111,10 +111,10 @@ impl RunSettings {
                 ),
             );
         }
-        // Below this TIME would not move, or not evenly, from one step to the next.
+        // Below this TIME would not move, or not always, from one step to the next.
         let far = start.abs().max(stop.abs());
         let spacing = far.next_up() - far;
-        if dt < RESOLVED * spacing {
+        if stop > start && dt < RESOLVED * spacing {
             return fail(
                 "dt",
                 format!(
@@ -169,8 +169,9 @@ pub struct SettingsError {
     pub missing: bool,
 }
 
-/// How many of the doubles' spacing at the run's times dt must span at least.
-const RESOLVED: f64 = 16.0;
+/// How many of the doubles' spacing at the run's times dt must span at least: with two,
+/// each step's TIME, rounded, is above the last.
+const RESOLVED: f64 = 2.0;
 
 /// The most steps a run may take: beyond this, step counts stop being exact in an f64.
 const MAX_STEPS: f64 = 1e15;
@@ -241,8 +242,7 @@ impl TimeGrid {
     /// The end of the window of a time off the grid (an adaptive method's stage): half a
     /// step on along the grid, so that STEP turns on where `docs/simulation.md` says.
     pub fn edge_after(&self, time: f64) -> f64 {
-        let n = builtins::index_of(self.start, self.dt, self.per_unit, time);
-        self.at(n + 0.5)
+        builtins::edge_after(self.start, self.dt, self.per_unit, time)
     }
 
     /// The time at step `n` (fractional `n` for integrator stages).
@@ -344,6 +344,10 @@ mod tests {
         // A dt so large that the run holds it no times is no grid of zero steps.
         assert!(settings(0.0, 1.0, 1e300, 1e300).grid().is_err());
         assert_eq!(settings(3.0, 3.0, 0.5, 0.5).grid().map(|g| g.steps), Ok(0));
+        // dt against the spacing of the doubles at the run's times (0.125 near 1e15).
+        assert!(settings(1e15, 1e15 + 10.0, 1.0, 1.0).grid().is_ok());
+        assert!(settings(1e15, 1e15 + 1.0, 0.01, 0.01).grid().is_err());
+        assert!(settings(1e15, 1e15, 1e-20, 1e-20).grid().is_ok());
     }
 
     #[test]

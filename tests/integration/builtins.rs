@@ -139,22 +139,52 @@ fn step_and_pulse_place_every_event_on_the_same_single_step() {
 fn every_method_puts_a_step_on_a_window_end_on_the_later_step() {
     // 0.15 is where the windows of the steps at 0.1 and 0.2 meet (dt 0.1): the STEP belongs
     // to step 0.2, as does one a double later, under every method alike (rk45 and ros2 once
-    // turned it on early or late for one of the two).
-    let level = |t0: &str, method| {
+    // turned it on early or late for one of the two). Likewise 0.075 and 0.145 with dt 0.01,
+    // where working TIME's index back from a grid time misses it by a double.
+    let level = |dt: f64, t0: f64, method| {
         let text =
-            format!("settings stop = 0.4, dt = 0.1\ninit X = 1\nflow X = -dt*STEP(10, {t0})*X");
+            format!("settings stop = 0.4, dt = {dt}\ninit X = 1\nflow X = -dt*STEP(10, {t0:e})*X");
         column(&run_with(&text, &with_method(method)), "X")
     };
-    for method in [
-        Method::Euler,
-        Method::Rk2,
-        Method::Rk4,
-        Method::Rk45,
-        Method::Ros2,
-    ] {
-        let x = level("0.15", method);
-        assert_eq!(x[1], 1.0, "{method:?}: X at 0.1");
-        assert_eq!(x, level("0.15000000000000002", method), "{method:?}");
+    for (dt, t0, before) in [(0.1, 0.15, 1), (0.01, 0.075, 7), (0.01, 0.145, 14)] {
+        for method in [
+            Method::Euler,
+            Method::Rk2,
+            Method::Rk4,
+            Method::Rk45,
+            Method::Ros2,
+        ] {
+            let x = level(dt, t0, method);
+            assert_eq!(x[before], 1.0, "{method:?}, {t0}: X at step {before}");
+            assert_eq!(x, level(dt, t0.next_up(), method), "{method:?}, {t0}");
+        }
+    }
+}
+
+#[test]
+fn rk45_lands_on_a_step_where_it_turns_on() {
+    // The integral of STEP(h, t0) from 0 to 1 under rk45 is h*(1 - b), b the break half a
+    // step before t0 (docs/simulation.md): exact when the method stops just where the STEP
+    // turns on, as it must for any t0 (a break a few doubles late left a jump inside the
+    // last step: errors of 1e-8, or no step small enough for h = 1e9).
+    let mut seed = 11_u64;
+    for _ in 0..60 {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        let t0 = 0.02 + 0.9 * (seed >> 11) as f64 / (1u64 << 53) as f64;
+        for (dt, height) in [(0.01, 1.0), (0.1, 1e9)] {
+            let text = format!(
+                "settings stop = 1, dt = {dt}, method = rk45\ninit X = 0\nflow X = +dt*STEP({height}, {t0:e})"
+            );
+            let x = column(&run(&text), "X");
+            let exact = height * (1.0 - (t0 - dt / 2.0));
+            let last = x[x.len() - 1];
+            assert!(
+                close(last, exact, 1e-12, 0.0),
+                "t0 {t0:e}, dt {dt}: {last} vs {exact}"
+            );
+        }
     }
 }
 
