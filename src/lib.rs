@@ -419,7 +419,7 @@ impl Session {
                 let advice = "loosen --rtol/--atol, use ros2 if the model is stiff, or check the model there";
                 match var.map(|v| &self.model.vars[v]) {
                     Some(level) => {
-                        let span = level.flow.as_ref().map_or(level.span, |(_, s)| *s);
+                        let span = level.flow_span();
                         Failure::Run(Box::new(
                             Diagnostic::error(span, message, "its error is largest in this level")
                                 .with_note(advice),
@@ -442,7 +442,7 @@ impl Session {
 
     fn not_finite(&self, v: VarId, what: Quantity, time: f64, value: f64) -> Diagnostic {
         let var = &self.model.vars[v];
-        let flow_span: Span = var.flow.as_ref().map_or(var.span, |(_, s)| *s);
+        let flow_span = var.flow_span();
         let (subject, span) = match what {
             Quantity::Value => (format!("`{}`", var.name), var.span),
             Quantity::Rate => (format!("the flow of `{}`", var.name), flow_span),

@@ -127,7 +127,7 @@ pub fn bless(model: &Path) -> Outcome {
     if previous.as_deref().and_then(body) == body(&text) {
         return Outcome::Unchanged;
     }
-    if let Err(e) = write_atomically(&path, &text) {
+    if let Err(e) = AtomicFile::write(&path, text.as_bytes()) {
         return Outcome::Broken(format!("cannot write {e}"));
     }
     if previous.is_some() {
@@ -135,20 +135,6 @@ pub fn bless(model: &Path) -> Outcome {
     } else {
         Outcome::Created
     }
-}
-
-/// Writes `text` to `path` so that a failure leaves the old file whole.
-fn write_atomically(path: &Path, text: &str) -> std::io::Result<()> {
-    use std::io::Write;
-    // `AtomicFile`'s own errors name the path; so do these.
-    let file = AtomicFile::create(path)?;
-    let named =
-        |e: std::io::Error| std::io::Error::new(e.kind(), format!("{}: {e}", path.display()));
-    let mut writer = file.writer().map_err(named)?;
-    writer.write_all(text.as_bytes()).map_err(named)?;
-    writer.flush().map_err(named)?;
-    drop(writer);
-    file.commit()
 }
 
 /// Runs a model into CSV text, with the settings line that records how.

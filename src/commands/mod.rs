@@ -468,12 +468,12 @@ pub(crate) fn run(args: RunArgs) -> Outcome {
 }
 
 /// A progress bar on stderr for runs that take over a second, when stderr is a terminal.
-/// Ctrl-C (or SIGTERM) stops the run between reports, so that an output file being written
-/// is dropped, its temporary file with it, rather than left half made.
+/// Ctrl-C (or SIGTERM, caught by `catch_interrupts`, which `run` sets first) stops the run
+/// between reports, so that an output file being written is dropped, its temporary file
+/// with it, rather than left half made.
 pub(crate) fn progress_bar() -> impl FnMut(u64, u64) -> bool {
     use std::io::IsTerminal;
     use std::sync::atomic::Ordering;
-    catch_interrupts(Some(GRACE));
     let terminal = io::stderr().is_terminal();
     let started = std::time::Instant::now();
     let mut bar: Option<indicatif::ProgressBar> = None;

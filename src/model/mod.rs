@@ -134,6 +134,11 @@ pub struct Variable {
 }
 
 impl Variable {
+    /// Where its flow is written (a level's), else its own equation.
+    pub fn flow_span(&self) -> Span {
+        self.flow.as_ref().map_or(self.span, |(_, s)| *s)
+    }
+
     /// The level's rate of change: the signed sum of its flow terms.
     pub fn rate(&self) -> Option<Expr> {
         let (terms, _) = self.flow.as_ref()?;

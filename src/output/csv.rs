@@ -152,6 +152,18 @@ impl AtomicFile {
         Ok(BufWriter::with_capacity(1 << 16, self.temp.reopen()?))
     }
 
+    /// Writes `contents` to `path` whole or not at all.
+    pub fn write(path: &Path, contents: &[u8]) -> io::Result<()> {
+        let file = AtomicFile::create(path)?;
+        let mut writer = file.writer().map_err(|e| naming(path, e))?;
+        writer
+            .write_all(contents)
+            .and_then(|()| writer.flush())
+            .map_err(|e| naming(path, e))?;
+        drop(writer);
+        file.commit()
+    }
+
     /// Moves the finished file into place.
     pub fn commit(self) -> io::Result<()> {
         let path = self.path.clone();

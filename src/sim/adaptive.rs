@@ -112,7 +112,7 @@ impl Simulation<'_> {
             let h = self.control.step.min(remaining);
             let last = h >= remaining * (1.0 - 1e-12);
             // A step TIME cannot resolve would not move it (far from 0, as at 1e15).
-            let smallest = (1e-12 * span).max(16.0 * ulp(at));
+            let smallest = (1e-12 * span).max(RESOLVED_ULPS * ulp(at));
             if !last && h < smallest {
                 let var = self.program.rates.get(self.control.worst).map(|r| r.1);
                 return Err(blocked.unwrap_or(RunError::StepTooSmall { time: at, var }));
@@ -206,8 +206,12 @@ impl Simulation<'_> {
 /// A time just past `t`: far enough (16 units in the last place) that a STEP whose break is
 /// `t` (`builtins::step_break`, the last double where it is off) is on there.
 fn just_after(t: f64) -> f64 {
-    t + 16.0 * ulp(t)
+    t + RESOLVED_ULPS * ulp(t)
 }
+
+/// How many units in the last place of TIME make a time distinctly later: the least step,
+/// and how far past a break the rates are taken afresh.
+const RESOLVED_ULPS: f64 = 16.0;
 
 /// The spacing of the doubles at `t` (at least the smallest positive double).
 fn ulp(t: f64) -> f64 {
