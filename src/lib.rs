@@ -20,7 +20,7 @@ pub mod structure;
 pub mod syntax;
 
 use analysis::Linearization;
-use diagnostic::{Diagnostic, Span};
+use diagnostic::Diagnostic;
 use eval::lower::Fixed;
 use eval::{Lowered, Slot};
 use model::{Model, VarId, VarKind, build::Built};
