@@ -76,9 +76,13 @@ fn is_prose(line: &str) -> bool {
         .filter(|w| !w.is_empty() && w.chars().next().is_some_and(|c| c.is_ascii_alphabetic()))
         .filter(|w| !is_keyword(w))
         .collect();
-    let lowercase = words
-        .iter()
-        .any(|w| w.len() > 2 && w.chars().any(|c| c.is_ascii_lowercase()));
+    // A wrapped line of a formula over lower-case names (`-dt*outflow`) is no prose: words
+    // joined by arithmetic are a formula's, unless two words stand side by side.
+    let arithmetic = trimmed.contains(['+', '-', '*', '/', '^']);
+    let lowercase = !arithmetic
+        && words
+            .iter()
+            .any(|w| w.len() > 2 && w.chars().any(|c| c.is_ascii_lowercase()));
     let adjacent = trimmed
         .split_whitespace()
         .collect::<Vec<_>>()
@@ -97,6 +101,40 @@ fn is_settings(line: &str) -> bool {
         .is_some_and(|w| w.eq_ignore_ascii_case("settings"))
 }
 
+/// Characters a PDF puts in text that are not seen: a byte-order mark, zero-width spaces and
+/// joiners, a soft hyphen.
+fn is_invisible(c: char) -> bool {
+    matches!(
+        c,
+        '\u{feff}' | '\u{200b}' | '\u{200c}' | '\u{200d}' | '\u{2060}' | '\u{ad}'
+    )
+}
+
+/// The ASCII operator that typeset text writes as another character: the minus sign and the
+/// en dash for `-`, the multiplication sign for `*`.
+fn typeset_operator(c: char) -> Option<&'static str> {
+    match c {
+        '\u{2212}' | '\u{2013}' => Some("-"),
+        '\u{d7}' => Some("*"),
+        _ => None,
+    }
+}
+
+/// A line that holds a whole number alone, after a name or a closing bracket: a page number
+/// between equations, as nothing can follow those without an operator. After a number it
+/// may as well be the rest of that number, broken across lines (`.0592` and `1136`), so there
+/// `equations` refuses the two side by side rather than guess.
+fn is_page_number(line: &str, tokens: &[Token]) -> bool {
+    let trimmed = line.trim();
+    !trimmed.is_empty()
+        && trimmed.chars().all(|c| c.is_ascii_digit())
+        && tokens
+            .iter()
+            .rev()
+            .find(|t| t.kind != Kind::Keyword)
+            .is_some_and(|t| t.kind != Kind::Number && operand_end(t))
+}
+
 fn lex(text: &str, repairs: &mut Vec<Repair>) -> Vec<Token> {
     let mut tokens = Vec::new();
     for (n, line) in lines(text).enumerate() {
@@ -104,11 +142,18 @@ fn lex(text: &str, repairs: &mut Vec<Repair>) -> Vec<Token> {
         if is_settings(line) {
             continue;
         }
-        if is_prose(line) {
+        let skipped = if is_prose(line) {
+            "prose line"
+        } else if is_page_number(line, &tokens) {
+            "page number"
+        } else {
+            ""
+        };
+        if !skipped.is_empty() {
             if !line.trim().is_empty() {
                 repairs.push(Repair {
                     line: line_no,
-                    what: format!("prose line skipped: `{}`", line.trim()),
+                    what: format!("{skipped} skipped: `{}`", line.trim()),
                 });
             }
             continue;
@@ -119,8 +164,23 @@ fn lex(text: &str, repairs: &mut Vec<Repair>) -> Vec<Token> {
         let mut spaced = true;
         while i < chars.len() {
             let c = chars[i];
-            if c.is_whitespace() {
+            if c.is_whitespace() || is_invisible(c) {
                 spaced = true;
+                i += 1;
+                continue;
+            }
+            if let Some(op) = typeset_operator(c) {
+                repairs.push(Repair {
+                    line: line_no,
+                    what: format!("`{c}` (U+{:04X}) read as `{op}`", c as u32),
+                });
+                tokens.push(Token {
+                    kind: Kind::Symbol,
+                    text: op.to_string(),
+                    line: line_no,
+                    spaced,
+                });
+                spaced = false;
                 i += 1;
                 continue;
             }
@@ -139,9 +199,15 @@ fn lex(text: &str, repairs: &mut Vec<Repair>) -> Vec<Token> {
                                 && chars.get(i + 2).is_some_and(|e| e.is_ascii_digit()))
                     });
                 if exponent {
+                    let mantissa_end = i;
                     i += 2;
                     while i < chars.len() && chars[i].is_ascii_digit() {
                         i += 1;
+                    }
+                    // `0E1 = ...` is `0` glued to the name `E1` that an equation defines, as
+                    // `0ALFA11 = ...` is: a number is never defined.
+                    if defines(&chars[i..]) {
+                        i = mantissa_end;
                     }
                 }
                 Kind::Number
@@ -157,10 +223,11 @@ fn lex(text: &str, repairs: &mut Vec<Repair>) -> Vec<Token> {
             let text: String = chars[start..i].iter().collect();
             // `INIT(x)` is the function (Powersim's INITIAL), as the grammar reads it.
             let call = chars[i..].iter().find(|c| !c.is_whitespace()) == Some(&'(');
-            let kind = if kind == Kind::Name && is_keyword(&text) && !call {
-                Kind::Keyword
-            } else {
-                kind
+            let kind = match kind {
+                Kind::Name if is_keyword(&text) && !call => Kind::Keyword,
+                // The word operators join operands, as `+` does.
+                Kind::Name if is_word_operator(&text) => Kind::Symbol,
+                kind => kind,
             };
             if let (Some(prev), false) = (tokens.last(), spaced) {
                 let prev: &Token = prev;
@@ -186,6 +253,18 @@ fn lex(text: &str, repairs: &mut Vec<Repair>) -> Vec<Token> {
     tokens
 }
 
+/// Whether the text after a token is `=` (not `==`): what follows a name an equation defines.
+fn defines(rest: &[char]) -> bool {
+    let mut rest = rest.iter().skip_while(|c| c.is_whitespace());
+    rest.next() == Some(&'=') && rest.next() != Some(&'=')
+}
+
+fn is_word_operator(word: &str) -> bool {
+    ["and", "or", "not"]
+        .iter()
+        .any(|w| w.eq_ignore_ascii_case(word))
+}
+
 /// Names followed by `=` (a definition, not a comparison).
 fn defined(tokens: &[Token]) -> HashSet<String> {
     tokens
@@ -195,7 +274,19 @@ fn defined(tokens: &[Token]) -> HashSet<String> {
         .collect()
 }
 
-/// `DALFA11DTflow` is `DALFA11DT` followed by `flow` when DALFA11DT is defined and the whole is not.
+/// Whether a name's text changes case where a keyword would start, at byte `cut`: a keyword
+/// glued on by a PDF keeps its own case (`DALFA11DTflow`), where one name written in one case
+/// only happens to end in a keyword's letters (`KINIT`, `K` being defined as well).
+fn case_changes_at(text: &str, cut: usize) -> bool {
+    let (name, keyword) = text.split_at(cut);
+    let before = name.chars().next_back().unwrap_or(' ');
+    let lower = keyword.chars().all(|c| c.is_ascii_lowercase());
+    let upper = keyword.chars().all(|c| c.is_ascii_uppercase());
+    lower && !before.is_ascii_lowercase() || upper && before.is_ascii_lowercase()
+}
+
+/// `DALFA11DTflow` is `DALFA11DT` followed by `flow` when DALFA11DT is defined, the whole is
+/// not, and the case changes where the keyword starts.
 fn split_glued_keywords(tokens: Vec<Token>, repairs: &mut Vec<Repair>) -> Vec<Token> {
     let names = defined(&tokens);
     let mut out = Vec::new();
@@ -207,7 +298,8 @@ fn split_glued_keywords(tokens: Vec<Token>, repairs: &mut Vec<Repair>) -> Vec<To
                     let cut = upper.len().checked_sub(k.len())?;
                     (cut > 0
                         && upper[cut..].eq_ignore_ascii_case(k)
-                        && names.contains(&upper[..cut]))
+                        && names.contains(&upper[..cut])
+                        && case_changes_at(&t.text, cut))
                     .then_some(cut)
                 })
             })
@@ -279,7 +371,11 @@ fn operand_end(t: &Token) -> bool {
 
 /// Splits the token stream at every `NAME =` that starts an equation (after an operand, or at
 /// the start), dropping keywords wherever they float.
-fn equations(tokens: &[Token], repairs: &mut Vec<Repair>) -> Vec<Found> {
+fn equations(
+    tokens: &[Token],
+    repairs: &mut Vec<Repair>,
+    problems: &mut Vec<String>,
+) -> Vec<Found> {
     let mut found: Vec<Found> = Vec::new();
     let mut last_keyword: Option<String> = None;
     let mut previous: Option<&Token> = None;
@@ -300,9 +396,10 @@ fn equations(tokens: &[Token], repairs: &mut Vec<Repair>) -> Vec<Found> {
             i += 1;
             continue;
         }
+        // Before the first equation anything may stand (a bullet, `MODEL:`, a mark).
         let starts = t.kind == Kind::Name
             && tokens.get(i + 1).is_some_and(|n| n.text == "=")
-            && previous.is_none_or(operand_end);
+            && (found.is_empty() || previous.is_none_or(operand_end));
         if starts {
             found.push(Found {
                 name: t.text.clone(),
@@ -315,6 +412,14 @@ fn equations(tokens: &[Token], repairs: &mut Vec<Repair>) -> Vec<Found> {
             continue;
         }
         if let Some(f) = found.last_mut() {
+            if let Some(p) = previous.filter(|p| operand_end(p))
+                && matches!(t.kind, Kind::Number | Kind::Name)
+            {
+                problems.push(format!(
+                    "`{}` (line {}) and `{}` (line {}) stand side by side with no operator between them, in the equation of `{}`: a page number, a number broken across lines, or a lost operator? Edit the text there",
+                    p.text, p.line, t.text, t.line, f.name
+                ));
+            }
             f.rhs.push(t.clone());
         }
         previous = Some(t);
@@ -330,12 +435,8 @@ fn text_of(tokens: &[Token]) -> String {
         match t.text.as_str() {
             "," => out.push_str(", "),
             "=" | "<>" | "<=" | ">=" | "<" | ">" => out.push_str(&format!(" {} ", t.text)),
-            word if t.kind == Kind::Name
-                && (word.eq_ignore_ascii_case("and") || word.eq_ignore_ascii_case("or")) =>
-            {
-                out.push_str(&format!(" {word} "))
-            }
             word if word.eq_ignore_ascii_case("not") => out.push_str("NOT "),
+            word if is_word_operator(word) => out.push_str(&format!(" {word} ")),
             _ => out.push_str(&t.text),
         }
     }
@@ -367,7 +468,8 @@ pub fn fix(text: &str) -> Fixed {
     let tokens = lex(text, &mut repairs);
     let tokens = split_glued_keywords(tokens, &mut repairs);
     let tokens = join_operators(tokens, &mut repairs);
-    let found = equations(&tokens, &mut repairs);
+    let mut problems = Vec::new();
+    let found = equations(&tokens, &mut repairs, &mut problems);
     let mut by_name: HashMap<String, Vec<usize>> = HashMap::new();
     for (i, f) in found.iter().enumerate() {
         by_name
@@ -377,7 +479,6 @@ pub fn fix(text: &str) -> Fixed {
     }
     let rhs: Vec<String> = found.iter().map(|f| text_of(&f.rhs)).collect();
     let mut kinds = vec![""; found.len()];
-    let mut problems = Vec::new();
     for (i, f) in found.iter().enumerate() {
         let same = &by_name[&f.name.to_ascii_uppercase()];
         kinds[i] = match same.len() {
@@ -504,8 +605,7 @@ fn undefined(found: &[Found]) -> Vec<String> {
             let known = defined.contains(&upper)
                 || crate::builtins::Builtin::lookup(&upper).is_some()
                 || crate::model::Reserved::lookup(&upper).is_some()
-                || upper == "PI"
-                || ["AND", "OR", "NOT"].contains(&upper.as_str());
+                || upper == "PI";
             if t.kind == Kind::Name && !known {
                 let k = *index.entry(upper).or_insert_with(|| {
                     users.push((t.text.clone(), t.line, Vec::new()));

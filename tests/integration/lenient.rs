@@ -145,3 +145,112 @@ fn init_as_a_function_and_lone_carriage_returns_survive_the_repair() {
     );
     assert!(fixed.listing.contains("const B = 3\n"), "{}", fixed.listing);
 }
+
+/// The paper's paste with `from` replaced by `to`, repaired.
+fn pasted_with(from: &str, to: &str) -> stockflow::lenient::Fixed {
+    let text = std::fs::read_to_string(root().join("models/ship_autopilot.pasted.txt")).unwrap();
+    assert!(text.contains(from), "the paste has no `{from}`");
+    fix(&text.replacen(from, to, 1))
+}
+
+#[test]
+fn a_page_number_after_a_name_or_bracket_is_skipped_and_reported() {
+    for (from, to) in [
+        ("U30 = K31*PSI10\n", "U30 = K31*PSI10\n\n12\n\n"),
+        ("(.1,120)\n", "(.1,120)\n7\n"),
+    ] {
+        let fixed = pasted_with(from, to);
+        assert!(fixed.problems.is_empty(), "{}", fixed.report());
+        assert!(fixed.report().contains("page number skipped"));
+        assert_same_model(&session(&fixed.listing), &clean("ship_autopilot"));
+    }
+}
+
+#[test]
+fn a_lone_number_after_a_number_is_refused_not_glued() {
+    // A page number (`.05` then `12` made `.0512`) or the rest of a broken number: no guess.
+    for (from, to, first, second) in [
+        ("K2 = .05\n", "K2 = .05\n\n12\n\n", ".05", "12"),
+        ("K1 = .05921136", "K1 = .0592\n1136", ".0592", "1136"),
+    ] {
+        let fixed = pasted_with(from, to);
+        assert_eq!(fixed.problems.len(), 1, "{}", fixed.report());
+        assert!(
+            fixed.problems[0].starts_with(&format!("`{first}` (line")),
+            "{}",
+            fixed.problems[0]
+        );
+        assert!(fixed.problems[0].contains(&format!("and `{second}` (line")));
+    }
+}
+
+#[test]
+fn a_wrapped_term_over_lower_case_names_is_kept() {
+    let text = "settings start = 0, stop = 2, dt = 1\ninit stock = 10\nflow stock = +dt*inflow\n    -dt*outflow\nconst inflow = 1\nconst outflow = 3\n";
+    let fixed = fix(text);
+    assert!(
+        fixed
+            .listing
+            .contains("flow stock = +dt*inflow-dt*outflow\n"),
+        "{}",
+        fixed.listing
+    );
+    assert!(!fixed.report().contains("prose"), "{}", fixed.report());
+}
+
+#[test]
+fn a_keyword_is_split_off_a_name_only_where_the_case_changes() {
+    // `KINIT` is one name that the paste defines nowhere, not `K` and `init`.
+    let text = "init STOCK = 10\nflow STOCK = -dt*DRAIN\naux DRAIN = STOCK/TAU + LEAK\naux LEAK = K*KINIT\nconst K = 0.1\nconst TAU = 5\n";
+    let fixed = fix(text);
+    assert_eq!(fixed.problems.len(), 1, "{}", fixed.report());
+    assert!(fixed.problems[0].starts_with("`KINIT` is used by LEAK"));
+}
+
+#[test]
+fn a_number_glued_to_a_name_like_an_exponent_is_split() {
+    let text = "init E1 = 1E1 = +dt*RATEflow E2 = 0init E2 = +dt*RATE\naux RATE = 1\n";
+    let fixed = fix(text);
+    assert!(fixed.problems.is_empty(), "{}", fixed.report());
+    assert!(
+        fixed
+            .listing
+            .starts_with("init E1 = 1\nflow E1 = +dt*RATE\ninit E2 = 0\n"),
+        "{}",
+        fixed.listing
+    );
+}
+
+#[test]
+fn text_before_the_first_equation_and_invisible_marks_are_passed_over() {
+    for first in [
+        "\u{feff}aux SPEED = 2*S",
+        "MODEL: aux SPEED = 2*S",
+        "• aux SPEED\u{200b} = 2*S",
+    ] {
+        let fixed = fix(&format!(
+            "{first}\ninit S = 1\nflow S = +dt*R\nconst R = 1\n"
+        ));
+        assert!(fixed.problems.is_empty(), "{}", fixed.report());
+        assert!(
+            fixed.listing.contains("aux SPEED = 2*S\n"),
+            "{first}: {}",
+            fixed.listing
+        );
+    }
+}
+
+#[test]
+fn typeset_minus_and_times_signs_and_word_operators_are_read() {
+    let text = "aux X = IF(TIME > 1 AND TIME = 3, 1, 0)\naux Y = 2\u{d7}X \u{2212} 1 \u{2013} X\n";
+    let fixed = fix(text);
+    assert!(fixed.problems.is_empty(), "{}", fixed.report());
+    assert!(
+        fixed
+            .listing
+            .contains("aux X = IF(TIME > 1 AND TIME = 3, 1, 0)\naux Y = 2*X-1-X\n"),
+        "{}",
+        fixed.listing
+    );
+    assert!(fixed.report().contains("`\u{2212}` (U+2212) read as `-`"));
+}
