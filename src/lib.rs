@@ -78,23 +78,62 @@ pub struct RunRequest {
 pub struct Failed {
     pub source: Source,
     pub failure: Failure,
+    /// What to show before the failure: for a listing rebuilt from pasted text, the repairs
+    /// and the listing itself, which exists only in memory and which the errors point into.
+    pub context: String,
 }
 
 impl Failed {
     pub fn new(source: Source, failure: Failure) -> Box<Failed> {
-        Box::new(Failed { source, failure })
+        Box::new(Failed {
+            source,
+            failure,
+            context: String::new(),
+        })
     }
 
     pub fn render(&self) -> String {
-        self.failure.render(&self.source)
+        self.context.clone() + &self.failure.render(&self.source)
     }
+}
 
-    /// The listing the failure is reported against, for text that exists only in memory.
-    pub fn listing_text_note(&self) -> String {
-        format!(
-            "the rebuilt listing, which these errors refer to:\n{}\n",
-            self.source.text
+/// A rebuilt listing as the errors against it count its lines.
+fn rebuilt_listing(listing: &str) -> String {
+    let numbered: String = report::lines(listing.trim_end())
+        .enumerate()
+        .map(|(n, line)| format!("{:>4} | {line}\n", n + 1))
+        .collect();
+    format!("the rebuilt listing, which the errors below refer to:\n{numbered}\n")
+}
+
+/// Reads a listing (or pasted text). A file that is not UTF-8 (a Latin-1 accent in a comment,
+/// a binary file) is an error at its first byte that is not, shown in the text around it.
+pub fn read_listing(path: &str) -> Result<Source, Box<Failed>> {
+    let bytes = std::fs::read(path).map_err(|e| {
+        Failed::new(
+            Source::new(path, ""),
+            Failure::Other(format!("cannot read {path}: {e}")),
         )
+    })?;
+    match String::from_utf8(bytes) {
+        Ok(text) => Ok(Source::new(path, text)),
+        Err(e) => {
+            let at = e.utf8_error().valid_up_to();
+            let byte = e.as_bytes()[at];
+            // The text up to the bad byte is kept as it is, so the offset still points at it
+            // (as the replacement character).
+            let source = Source::new(path, String::from_utf8_lossy(e.as_bytes()));
+            let span = diagnostic::Span::new(at, at + char::REPLACEMENT_CHARACTER.len_utf8());
+            let d = Diagnostic::error(
+                span,
+                format!("the file is not UTF-8 text: byte 0x{byte:02X} here is not valid UTF-8"),
+                "not UTF-8",
+            )
+            .with_note(
+                "save the listing as UTF-8 (for a Latin-1 file: `iconv -f latin1 -t utf-8`)",
+            );
+            Err(Failed::new(source, Failure::Model(vec![d])))
+        }
     }
 }
 
@@ -131,13 +170,7 @@ impl Session {
     /// Reads pasted text with the lenient reader and builds the listing it rebuilds; the
     /// report of repairs comes back with the session.
     pub fn open_lenient(path: &str) -> Result<(Session, String), Box<Failed>> {
-        let text = std::fs::read_to_string(path).map_err(|e| {
-            Failed::new(
-                Source::new(path, ""),
-                Failure::Other(format!("cannot read {path}: {e}")),
-            )
-        })?;
-        let fixed = lenient::fix(&text);
+        let fixed = lenient::fix(&read_listing(path)?.text);
         let report = fixed.report();
         if !fixed.problems.is_empty() {
             return Err(Failed::new(
@@ -145,19 +178,28 @@ impl Session {
                 Failure::Other(format!("the pasted text cannot be repaired:\n{report}")),
             ));
         }
-        let session = Session::compile(Source::new(format!("{path} (repaired)"), fixed.listing))?;
-        Ok((session, report))
+        match Session::compile_repaired(path, &fixed) {
+            Ok(session) => Ok((session, report)),
+            Err(mut failed) => {
+                failed.context.insert_str(0, &report);
+                Err(failed)
+            }
+        }
+    }
+
+    /// Builds the listing the lenient reader rebuilt from `path`; when it does not build,
+    /// the failure shows the rebuilt listing, numbered as its errors count lines.
+    pub fn compile_repaired(path: &str, fixed: &lenient::Fixed) -> Result<Session, Box<Failed>> {
+        let source = Source::new(format!("{path} (repaired)"), fixed.listing.clone());
+        Session::compile(source).map_err(|mut failed| {
+            failed.context = rebuilt_listing(&fixed.listing);
+            failed
+        })
     }
 
     /// Reads a listing from a file.
     pub fn open(path: &str) -> Result<Session, Box<Failed>> {
-        match std::fs::read_to_string(path) {
-            Ok(text) => Session::compile(Source::new(path, text)),
-            Err(e) => Err(Failed::new(
-                Source::new(path, ""),
-                Failure::Other(format!("cannot read {path}: {e}")),
-            )),
-        }
+        Session::compile(read_listing(path)?)
     }
 
     /// The settings a request would run with. A bad value is the listing's fault when it

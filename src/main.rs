@@ -182,14 +182,14 @@ fn main() -> ExitCode {
         Ok(Ok(outcome)) => outcome,
         Ok(Err(panic)) => std::panic::resume_unwind(panic),
         Err(e) => {
-            eprintln!("error: cannot start the worker thread: {e}");
+            commands::print_stderr(&format!("error: cannot start the worker thread: {e}\n"));
             return ExitCode::FAILURE;
         }
     };
     match outcome {
         Ok(()) => ExitCode::SUCCESS,
         Err(failed) => {
-            eprint!("{}", failed.render());
+            commands::print_stderr(&failed.render());
             ExitCode::from(failed.failure.exit_code() as u8)
         }
     }

@@ -8,13 +8,18 @@ use std::fmt::Write;
 pub struct Source {
     pub path: String,
     pub text: String,
+    /// Where each line starts, so that a diagnostic is placed without reading the text from
+    /// its start (thousands of warnings on a long listing would take time quadratic in it).
+    line_starts: Vec<usize>,
 }
 
 impl Source {
     pub fn new(path: impl Into<String>, text: impl Into<String>) -> Self {
+        let text = text.into();
         Source {
             path: path.into(),
-            text: text.into(),
+            line_starts: line_starts(&text),
+            text,
         }
     }
 
@@ -22,14 +27,20 @@ impl Source {
     /// character counts as that character's start. Lines end at `\n`, `\r\n` or a lone `\r`
     /// (old Mac files), as the grammar's whitespace allows.
     pub fn line_col(&self, offset: usize) -> (usize, usize) {
-        let before = &self.text[..self.text.floor_char_boundary(offset)];
-        let mut lines = lines(before);
+        let offset = self.text.floor_char_boundary(offset);
+        // The line holding `offset`; an offset between a `\r` and its `\n` counts, as
+        // `lines` reads it, as the start of the next line.
+        let line = self.line_starts.partition_point(|&start| start <= offset) - 1;
+        let mut lines = lines(&self.text[self.line_starts[line]..offset]);
         let last = lines.next_back().unwrap_or("");
-        (lines.count() + 1, last.chars().count() + 1)
+        (line + lines.count() + 1, last.chars().count() + 1)
     }
 
     fn line_text(&self, line: usize) -> &str {
-        lines(&self.text).nth(line - 1).unwrap_or("")
+        self.line_starts
+            .get(line - 1)
+            .and_then(|&start| lines(&self.text[start..]).next())
+            .unwrap_or("")
     }
 
     /// Where a span starts, as `path:line:col`.
@@ -61,15 +72,16 @@ impl Source {
         } else {
             first_line_end
         };
-        let carets = "^".repeat(end_col.saturating_sub(col).max(1));
+        let (shown, at, end_at) = window(text, col, end_col);
+        let carets = "^".repeat(end_at.saturating_sub(at).max(1));
         let mut out = String::new();
         let _ = writeln!(out, "{kind}: {}", diagnostic.message);
         let _ = writeln!(out, "{pad}--> {}:{line}:{col}", self.path);
         let _ = writeln!(out, "{pad} |");
-        let _ = writeln!(out, "{line} | {text}");
-        let indent: String = text
+        let _ = writeln!(out, "{line} | {shown}");
+        let indent: String = shown
             .chars()
-            .take(col - 1)
+            .take(at - 1)
             .map(|c| if c == '\t' { '\t' } else { ' ' })
             .collect();
         let _ = writeln!(out, "{pad} | {indent}{carets} {}", diagnostic.label);
@@ -93,6 +105,40 @@ impl Source {
             .collect::<Vec<_>>()
             .join("\n")
     }
+}
+
+/// Lines longer than this many characters are shown as this much of them around the caret.
+const SHOWN: usize = 120;
+
+/// The part of a line to show for columns `col..end_col`, with the two columns in it: all of a
+/// line up to `SHOWN` characters, else a window starting a little before `col`, its cut ends
+/// marked `...` (a generated listing's 6,000-character line, once per error, made megabytes).
+fn window(text: &str, col: usize, end_col: usize) -> (String, usize, usize) {
+    let chars: Vec<char> = text.chars().collect();
+    if chars.len() <= SHOWN {
+        return (text.to_string(), col, end_col);
+    }
+    let from = (col - 1).saturating_sub(SHOWN / 4).min(chars.len() - SHOWN);
+    let to = from + SHOWN;
+    let cut = if from > 0 { "..." } else { "" };
+    let shown = format!(
+        "{cut}{}{}",
+        chars[from..to].iter().collect::<String>(),
+        if to < chars.len() { "..." } else { "" }
+    );
+    let moved = |c: usize| c.min(to + 1) - from + cut.len();
+    (shown, moved(col), moved(end_col))
+}
+
+/// The byte offset where each of `lines(text)` starts.
+fn line_starts(text: &str) -> Vec<usize> {
+    let bytes = text.as_bytes();
+    let breaks = bytes.iter().enumerate().filter_map(|(i, &b)| match b {
+        b'\n' => Some(i + 1),
+        b'\r' if bytes.get(i + 1) != Some(&b'\n') => Some(i + 1),
+        _ => None,
+    });
+    std::iter::once(0).chain(breaks).collect()
 }
 
 /// The lines of `text`, each without its line break (`\n`, `\r\n` or `\r`); the text after the
@@ -130,6 +176,46 @@ mod tests {
                     .contains(" --> m.lst:2:13\n  |\n2 | aux B = A + C\n")
             );
         }
+    }
+
+    #[test]
+    fn the_line_index_places_every_offset_as_reading_from_the_start_does() {
+        let text = "a\r\r\nbé\n\rc\r\n\n\rd\re";
+        let src = Source::new("m.lst", text);
+        for offset in 0..=text.len() {
+            // Walked character by character: a `\r` before a `\n` is part of that break.
+            let mut expected = (1, 1);
+            let before = &text[..text.floor_char_boundary(offset)];
+            for (i, c) in before.char_indices() {
+                match c {
+                    '\r' if text[i + 1..].starts_with('\n') => {}
+                    '\n' | '\r' => expected = (expected.0 + 1, 1),
+                    _ => expected.1 += 1,
+                }
+            }
+            assert_eq!(src.line_col(offset), expected, "offset {offset}");
+            assert_eq!(
+                src.line_text(expected.0),
+                super::lines(text).nth(expected.0 - 1).unwrap()
+            );
+        }
+    }
+
+    #[test]
+    fn a_long_line_is_shown_around_its_caret() {
+        let names: Vec<String> = (0..400).map(|i| format!("A{i}")).collect();
+        let text = format!("aux Y = {}", names.join("+"));
+        let at = text.find("A200").unwrap();
+        let src = Source::new("m.lst", text.as_str());
+        let d = Diagnostic::error(Span::new(at, at + 4), "undefined name `A200`", "here");
+        let shown = src.render(&d);
+        let lines: Vec<&str> = shown.lines().collect();
+        assert_eq!(lines[1], format!(" --> m.lst:1:{}", at + 1));
+        assert!(lines[3].starts_with("1 | ...") && lines[3].ends_with("..."));
+        assert!(lines[3].chars().count() < 140);
+        let caret = lines[4].find('^').unwrap();
+        assert_eq!(&lines[3][caret..caret + 4], "A200");
+        assert!(lines[4].ends_with("^^^^ here"));
     }
 
     #[test]

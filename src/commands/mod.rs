@@ -15,7 +15,7 @@ pub(crate) type Outcome = Result<(), Box<Failed>>;
 
 pub(crate) fn print_warnings(session: &Session) {
     if !session.warnings.is_empty() {
-        eprint!("{}", session.source.render_all(&session.warnings));
+        print_stderr(&session.source.render_all(&session.warnings));
     }
 }
 
@@ -25,7 +25,7 @@ pub(crate) fn open(file: &str, lenient: bool) -> Result<Session, Box<Failed>> {
         return Session::open(file);
     }
     let (session, report) = Session::open_lenient(file)?;
-    eprint!("{report}");
+    print_stderr(&report);
     Ok(session)
 }
 
@@ -64,7 +64,7 @@ pub(crate) fn check(file: &str, lenient: bool) -> Outcome {
         lines += &format!("once-per-step states: {}\n", states.join(", "));
     }
     match session.stability_warning(&RunRequest::default()) {
-        Ok(Some(warning)) => eprintln!("{warning}"),
+        Ok(Some(warning)) => print_stderr(&format!("{warning}\n")),
         Ok(None) => {}
         Err(reason) => lines += &format!("stability check skipped: {reason}\n"),
     }
@@ -102,10 +102,8 @@ pub(crate) fn linearize(args: LinearizeArgs) -> Outcome {
 }
 
 pub(crate) fn fix(file: &str, output: Option<&Path>) -> Outcome {
-    let text =
-        std::fs::read_to_string(file).map_err(|e| plain(format!("cannot read {file}: {e}")))?;
-    let fixed = stockflow::lenient::fix(&text);
-    eprint!("{}", fixed.report());
+    let fixed = stockflow::lenient::fix(&stockflow::read_listing(file)?.text);
+    print_stderr(&fixed.report());
     if !fixed.problems.is_empty() {
         return Err(plain(format!(
             "{} problems the paste cannot settle",
@@ -113,12 +111,7 @@ pub(crate) fn fix(file: &str, output: Option<&Path>) -> Outcome {
         )));
     }
     // The rebuilt listing must build; otherwise the errors say why, against it.
-    let rebuilt =
-        stockflow::report::Source::new(format!("{file} (repaired)"), fixed.listing.clone());
-    if let Err(failed) = Session::compile(rebuilt) {
-        eprint!("{}", failed.listing_text_note());
-        return Err(failed);
-    }
+    Session::compile_repaired(file, &fixed)?;
     match output {
         Some(path) => {
             let io_fail = |e: io::Error| plain(format!("cannot write {}: {e}", path.display()));
@@ -416,8 +409,15 @@ pub(crate) fn print_stdout(text: &str) {
     if let Err(e) = out.write_all(text.as_bytes()).and_then(|()| out.flush())
         && e.kind() != io::ErrorKind::BrokenPipe
     {
-        eprintln!("error: cannot write output: {e}");
+        print_stderr(&format!("error: cannot write output: {e}\n"));
     }
+}
+
+/// Prints to stderr. Unlike `eprint!`, a stderr that cannot be written (closed by `2>&1 |
+/// head`) is passed over: there is nowhere left to say anything, and the exit code still
+/// tells.
+pub(crate) fn print_stderr(text: &str) {
+    let _ = io::stderr().lock().write_all(text.as_bytes());
 }
 
 pub(crate) fn run(args: RunArgs) -> Outcome {
@@ -426,7 +426,7 @@ pub(crate) fn run(args: RunArgs) -> Outcome {
     let session = open(&args.file, args.lenient)?;
     let request = args.settings.request(args.vars);
     if let Ok(Some(warning)) = session.stability_warning(&request) {
-        eprintln!("{warning}");
+        print_stderr(&format!("{warning}\n"));
     }
     let fail = |f: Failure| Failed::new(session.source.clone(), f);
     let io_fail = |e: io::Error| fail(Failure::Output(e));
@@ -515,13 +515,13 @@ pub(crate) fn report_stats(
 ) -> Outcome {
     if wanted {
         let method = session.settings(request).map_or("?", |s| s.method.name());
-        eprintln!(
-            "stats: method {method}, {} steps, {} rejected, {} rate evaluations, {:.3} s",
+        print_stderr(&format!(
+            "stats: method {method}, {} steps, {} rejected, {} rate evaluations, {:.3} s\n",
             stats.steps,
             stats.rejected,
             stats.evaluations,
             started.elapsed().as_secs_f64()
-        );
+        ));
     }
     Ok(())
 }

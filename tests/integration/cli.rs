@@ -76,6 +76,22 @@ fn model_errors_exit_with_one() {
 }
 
 #[test]
+fn a_closed_stderr_is_no_panic() {
+    // Thousands of errors, far more than a pipe holds, into a pipe whose reader has gone
+    // (`stockflow check ... 2>&1 | head -1`).
+    let dir = tempfile::tempdir().unwrap();
+    let names: Vec<String> = (0..3000).map(|i| format!("A{i}")).collect();
+    let path = listing(&dir, "wide.lst", &format!("aux Y = {}\n", names.join("+")));
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_stockflow"))
+        .args(["check", &path])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stderr.take());
+    assert_eq!(child.wait().unwrap().code(), Some(1));
+}
+
+#[test]
 fn usage_errors_exit_with_two() {
     for args in [
         vec!["run", SHIP, "--set", "K99=1"],

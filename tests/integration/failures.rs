@@ -10,12 +10,14 @@ use stockflow::{Failure, RunRequest, Session};
 
 /// What the user sees for a listing that should fail at `stage`.
 fn reported(stage: &str, path: &Path) -> String {
-    let text = std::fs::read_to_string(path).unwrap();
     let name = format!(
         "tests/errors/{stage}/{}",
         path.file_name().unwrap().to_string_lossy()
     );
-    let session = match Session::compile(Source::new(name, text)) {
+    // Read as `stockflow` reads a file (tests run in the package's root), bytes that are not
+    // UTF-8 included.
+    let read = stockflow::read_listing(&name).and_then(Session::compile);
+    let session = match read {
         Ok(session) => session,
         Err(failed) => {
             assert_ne!(stage, "run", "{} should build", path.display());
