@@ -8,7 +8,7 @@ use crate::builtins::Builtin;
 use crate::eval::compile::Code;
 use crate::model::{Model, Ref, VarId, VarKind};
 use crate::sim::Simulation;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashSet};
 
 /// The sign of a link: of the partial derivative of the target's equation with respect to the
 /// source, over every sampled state of the run.
@@ -252,19 +252,22 @@ fn slope(state: &mut [f64], slot: usize, f: impl Fn(&[f64]) -> f64) -> f64 {
     change.signum()
 }
 
-/// The variables within `depth` links of `center`, either way.
+/// The variables within `depth` links of `center`, either way. The search ends when no new
+/// variable is reached, however large `depth` is.
 pub fn neighbourhood(graph: &Graph, center: VarId, depth: usize) -> Graph {
-    let mut near = vec![center];
-    let mut frontier = vec![center];
+    let mut near = HashSet::from([center]);
+    let mut frontier = HashSet::from([center]);
     for _ in 0..depth {
-        let mut next = Vec::new();
+        let mut next = HashSet::new();
         for l in &graph.links {
             for (a, b) in [(l.from, l.to), (l.to, l.from)] {
-                if frontier.contains(&a) && !near.contains(&b) {
-                    near.push(b);
-                    next.push(b);
+                if frontier.contains(&a) && near.insert(b) {
+                    next.insert(b);
                 }
             }
+        }
+        if next.is_empty() {
+            break;
         }
         frontier = next;
     }

@@ -143,6 +143,14 @@ fn a_neighbourhood_and_json() {
     let text = String::from_utf8(out.stdout).unwrap();
     assert!(text.lines().all(|l| l.contains("BETA")), "{text}");
     assert!(text.contains("DBETADT -> BETA (+)"));
+    // A depth past the whole graph is the whole graph, at once (it walked every level).
+    let around = |depth: &str| {
+        let args = ["graph", "models/ship_autopilot.lst", "--format", "text"];
+        stockflow(&[&args[..], &["--around", "BETA", "--depth", depth]].concat()).stdout
+    };
+    let started = std::time::Instant::now();
+    assert_eq!(around("99999999999"), around("40"));
+    assert!(started.elapsed().as_secs_f64() < 5.0);
     let out = stockflow(&[
         "loops",
         "models/predator_prey.lst",
