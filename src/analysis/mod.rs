@@ -54,17 +54,7 @@ pub fn linearize(
     shares: bool,
 ) -> Result<Linearization, LinearError> {
     let jacobian = sim.jacobian(true)?;
-    let modes = if shares {
-        modes(&jacobian)?
-    } else {
-        eigenvalues(&jacobian)?
-            .into_iter()
-            .map(|eigenvalue| Mode {
-                eigenvalue,
-                shares: Vec::new(),
-            })
-            .collect()
-    };
+    let modes = modes_of(&jacobian, shares)?;
     Ok(Linearization {
         time: sim.time(),
         levels: names,
@@ -75,74 +65,131 @@ pub fn linearize(
 
 /// Eigenvalues (sorted fastest first, conjugates together) and their eigenvectors' shares.
 pub fn modes(jacobian: &DMatrix<f64>) -> Result<Vec<Mode>, LinearError> {
-    Ok(eigenvalues(jacobian)?
+    modes_of(jacobian, true)
+}
+
+fn modes_of(jacobian: &DMatrix<f64>, shares: bool) -> Result<Vec<Mode>, LinearError> {
+    let balanced = Balanced::of(jacobian)?;
+    Ok(balanced
+        .eigenvalues()?
         .into_iter()
         .map(|eigenvalue| Mode {
             eigenvalue,
-            shares: shares(&eigenvector(jacobian, eigenvalue)),
+            shares: if shares {
+                balanced.shares(eigenvalue)
+            } else {
+                Vec::new()
+            },
         })
         .collect())
 }
 
-/// The eigenvalues, fastest first, each conjugate pair with the positive imaginary part first.
-///
-/// As LAPACK's `dgeev` does, the QR iterations run on the matrix balanced and brought to unit
-/// scale by powers of two (`balanced`), a similarity that is exact in floating point. nalgebra's
-/// own `complex_eigenvalues` iterates until the QR algorithm converges, which on a Jacobian
-/// with NaN or infinite entries is never: those are refused, and the iterations are bounded
-/// (the Francis steps take a few per eigenvalue).
-fn eigenvalues(jacobian: &DMatrix<f64>) -> Result<Vec<Complex<f64>>, LinearError> {
-    eigenvalues_within(jacobian, 1000 + 100 * jacobian.nrows())
+/// A Jacobian balanced and brought to unit scale, as LAPACK's `dgeev` does before its QR
+/// iterations: `matrix = scale * D⁻¹ J D`, with `D = diag(factors)`. Every factor is a power
+/// of two, so the similarity is exact in floating point and the eigenvalues are those of `J`
+/// times `scale`; QR converges where it stalls on the raw matrix
+/// (tests/analysis/no_convergence.lst), does not overflow on entries of 1e200, and keeps
+/// entries as small as 1e-200 beside them or subnormal ones alone.
+struct Balanced {
+    matrix: DMatrix<f64>,
+    scale: f64,
+    factors: Vec<f64>,
 }
 
-fn eigenvalues_within(
-    jacobian: &DMatrix<f64>,
-    iterations: usize,
-) -> Result<Vec<Complex<f64>>, LinearError> {
-    if jacobian.is_empty() {
-        return Ok(Vec::new());
+impl Balanced {
+    /// Refuses a Jacobian with NaN or infinite entries: the QR iterations on it never end.
+    fn of(jacobian: &DMatrix<f64>) -> Result<Balanced, LinearError> {
+        if jacobian.iter().any(|x| !x.is_finite()) {
+            return Err(LinearError::Unsupported(
+                "the Jacobian has entries that are not finite (a rate with a kink, a division by \
+                 zero or an overflow at this state), so it has no eigenvalues"
+                    .into(),
+            ));
+        }
+        // Balanced first, then scaled: scaling a matrix that spans 1e±200 to unit size
+        // first would put its smallest entries below the smallest double.
+        let (mut matrix, factors) = balance(jacobian.clone());
+        let largest = matrix.amax();
+        // 2^k with |k| <= 1000 is a normal number (a subnormal largest entry still scales up).
+        let exponent = if largest > 0.0 {
+            (-largest.log2().floor()).clamp(-1000.0, 1000.0) as i32
+        } else {
+            0
+        };
+        let scale = 2f64.powi(exponent);
+        matrix *= scale;
+        Ok(Balanced {
+            matrix,
+            scale,
+            factors,
+        })
     }
-    if jacobian.iter().any(|x| !x.is_finite()) {
-        return Err(LinearError::Unsupported(
-            "the Jacobian has entries that are not finite (a rate with a kink, a division by \
-             zero or an overflow at this state), so it has no eigenvalues"
-                .into(),
-        ));
+
+    /// The eigenvalues, fastest first, each conjugate pair with the positive imaginary part
+    /// first. nalgebra's own `complex_eigenvalues` iterates until the QR algorithm converges;
+    /// here the iterations are bounded (the Francis steps take a few per eigenvalue).
+    fn eigenvalues(&self) -> Result<Vec<Complex<f64>>, LinearError> {
+        self.eigenvalues_within(1000 + 100 * self.matrix.nrows())
     }
-    let (balanced, scale) = balanced(jacobian.clone());
-    let schur = Schur::try_new(balanced, f64::EPSILON, iterations).ok_or_else(|| {
-        LinearError::Unsupported(format!(
-            "the eigenvalues of the Jacobian did not converge in {iterations} QR iterations"
-        ))
-    })?;
-    let mut eigenvalues: Vec<Complex<f64>> = (schur.complex_eigenvalues().iter())
-        .map(|&mu| mu / scale)
-        .collect();
-    eigenvalues.sort_by(|a, b| b.norm().total_cmp(&a.norm()).then(b.im.total_cmp(&a.im)));
-    Ok(eigenvalues)
+
+    fn eigenvalues_within(&self, iterations: usize) -> Result<Vec<Complex<f64>>, LinearError> {
+        if self.matrix.is_empty() {
+            return Ok(Vec::new());
+        }
+        let schur =
+            Schur::try_new(self.matrix.clone(), f64::EPSILON, iterations).ok_or_else(|| {
+                LinearError::Unsupported(format!(
+                    "the eigenvalues of the Jacobian did not converge in {iterations} QR iterations"
+                ))
+            })?;
+        let mut eigenvalues: Vec<Complex<f64>> = (schur.complex_eigenvalues().iter())
+            .map(|&mu| mu / self.scale)
+            .collect();
+        eigenvalues.sort_by(|a, b| b.norm().total_cmp(&a.norm()).then(b.im.total_cmp(&a.im)));
+        Ok(eigenvalues)
+    }
+
+    /// Each level's share of the eigenvector of `eigenvalue`: found on the balanced matrix,
+    /// where inverse iteration is well conditioned, and taken back through `D`. The shares
+    /// are taken relative to the largest component, whose square could overflow.
+    fn shares(&self, eigenvalue: Complex<f64>) -> Vec<(usize, f64)> {
+        let v = eigenvector(&self.matrix, eigenvalue * self.scale);
+        let magnitudes: Vec<f64> = v
+            .iter()
+            .zip(&self.factors)
+            .map(|(c, f)| c.norm() * f)
+            .collect();
+        let largest = magnitudes.iter().copied().fold(0.0, f64::max);
+        let squares: Vec<f64> = magnitudes
+            .iter()
+            .map(|m| {
+                if largest > 0.0 {
+                    (m / largest).powi(2)
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let total: f64 = squares.iter().sum();
+        let mut shares: Vec<(usize, f64)> = squares
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (i, s / total))
+            .collect();
+        shares.sort_by(|a, b| b.1.total_cmp(&a.1));
+        shares
+    }
 }
 
-/// `a` scaled so that its largest entry lies in [1, 2), and balanced: each row and column
-/// scaled by a power of two until their off-diagonal norms are within a factor of two of each
-/// other (Parlett and Reinsch, 1969; the scaling step of LAPACK's `dgebal`). Both are
-/// similarities by powers of two, exact in floating point as long as no entry falls below
-/// 2^-1022 (a matrix whose entries span more than 2^600), so the eigenvalues are those of `a`
-/// times the returned scale; QR then converges where it stalls on the raw matrix
-/// (tests/analysis/no_convergence.lst) and does not overflow on a Jacobian of scale 1e200.
-fn balanced(mut a: DMatrix<f64>) -> (DMatrix<f64>, f64) {
+/// `a` balanced: each row and column scaled by a power of two until their off-diagonal norms
+/// are within a factor of two of each other (Parlett and Reinsch, 1969; the scaling step of
+/// LAPACK's `dgebal`, with its guards: no factor, norm or entry is taken out of the range
+/// where it keeps all its bits), with the factors `D` of `D⁻¹ a D`.
+fn balance(mut a: DMatrix<f64>) -> (DMatrix<f64>, Vec<f64>) {
     const SWEEPS: usize = 100;
-    // Each row and column is scaled by at most 2^±200 in all, far inside the exponent range,
-    // so that no entry of a matrix that spans less than 2^±800 overflows or loses bits.
-    const LIMIT: f64 = 1.606_938_044_258_990_3e60; // 2^200 exactly
-    let largest = a.amax();
-    // 2^k with |k| <= 1000 is a normal number (a subnormal largest entry still scales up).
-    let exponent = if largest > 0.0 {
-        (-largest.log2().floor()).clamp(-1000.0, 1000.0) as i32
-    } else {
-        0
-    };
-    let scale = 2f64.powi(exponent);
-    a *= scale;
+    // dgebal's SFMIN2 and SFMAX2: the smallest normal number over the precision, times 2.
+    let small = f64::MIN_POSITIVE / f64::EPSILON * 2.0;
+    let big = 1.0 / small;
     let n = a.nrows();
     let mut factors = vec![1.0; n];
     for _ in 0..SWEEPS {
@@ -158,16 +205,19 @@ fn balanced(mut a: DMatrix<f64>) -> (DMatrix<f64>, f64) {
             if column == 0.0 || row == 0.0 {
                 continue;
             }
-            let (mut c, mut r, mut f) = (column, row, 1.0);
-            while c < r / 2.0 && factors[i] * f < LIMIT {
-                (c, r, f) = (c * 2.0, r / 2.0, f * 2.0);
+            // The largest entries of the column and the row, which the scaling moves too.
+            let (mut ca, mut ra) = (a.column(i).amax(), a.row(i).amax());
+            let (mut c, mut r, mut f) = (column, row, 1.0_f64);
+            while c < r / 2.0 && f.max(c).max(ca) < big && r.min(ra) > small {
+                (c, ca, r, ra, f) = (c * 2.0, ca * 2.0, r / 2.0, ra / 2.0, f * 2.0);
             }
-            while c >= r * 2.0 && factors[i] * f > 1.0 / LIMIT {
-                (c, r, f) = (c / 2.0, r * 2.0, f / 2.0);
+            while c >= r * 2.0 && r.max(ra) < big && f.min(c).min(ca) > small {
+                (c, ca, r, ra, f) = (c / 2.0, ca / 2.0, r * 2.0, ra * 2.0, f / 2.0);
             }
-            if c + r < 0.95 * (column + row) {
+            let rescaled = factors[i] * f;
+            if c + r < 0.95 * (column + row) && rescaled < big && rescaled > small {
                 moved = true;
-                factors[i] *= f;
+                factors[i] = rescaled;
                 a.row_mut(i).unscale_mut(f);
                 a.column_mut(i).scale_mut(f);
             }
@@ -176,7 +226,7 @@ fn balanced(mut a: DMatrix<f64>) -> (DMatrix<f64>, f64) {
             break;
         }
     }
-    (a, scale)
+    (a, factors)
 }
 
 /// The eigenvector of `eigenvalue` by inverse iteration on `A - (λ + ε)I`.
@@ -197,26 +247,18 @@ fn eigenvector(a: &DMatrix<f64>, eigenvalue: Complex<f64>) -> DVector<Complex<f6
     v
 }
 
-fn shares(v: &DVector<Complex<f64>>) -> Vec<(usize, f64)> {
-    let total: f64 = v.iter().map(|c| c.norm_sqr()).sum();
-    let mut shares: Vec<(usize, f64)> = v
-        .iter()
-        .enumerate()
-        .map(|(i, c)| (i, c.norm_sqr() / total))
-        .collect();
-    shares.sort_by(|a, b| b.1.total_cmp(&a.1));
-    shares
-}
-
 #[cfg(test)]
 mod tests {
-    use super::eigenvalues_within;
+    use super::{Balanced, modes};
     use nalgebra::Complex;
     use nalgebra::DMatrix;
 
     fn eigenvalues(rows: usize, entries: &[f64]) -> Vec<Complex<f64>> {
         let m = DMatrix::from_row_slice(rows, rows, entries);
-        eigenvalues_within(&m, 1000).expect("converges")
+        Balanced::of(&m)
+            .unwrap()
+            .eigenvalues_within(1000)
+            .expect("converges")
     }
 
     #[test]
@@ -250,9 +292,34 @@ mod tests {
     }
 
     #[test]
+    fn a_jacobian_spanning_1e400_keeps_its_oscillation_and_its_shares() {
+        // [[-1, -s], [1/s, -1]] is similar to [[-1, -1], [1, -1]] for every s: -1 ± i.
+        for s in [1.0, 1e100, 1e150, 1e165, 1e200, 1e-200] {
+            let m = DMatrix::from_row_slice(2, 2, &[-1.0, -s, 1.0 / s, -1.0]);
+            let found = modes(&m).unwrap();
+            let z: Vec<Complex<f64>> = found.iter().map(|m| m.eigenvalue).collect();
+            assert_eq!(z.len(), 2);
+            for (z, im) in z.iter().zip([1.0, -1.0]) {
+                assert!(
+                    (z.re + 1.0).abs() < 1e-14 && (z.im - im).abs() < 1e-14,
+                    "{s}: {z}"
+                );
+            }
+            // The eigenvector (s, ∓i) up to scale: all of it is the first level's when s is huge.
+            let first = found[0].shares.iter().find(|(i, _)| *i == 0).unwrap().1;
+            let expected = s * s / (s * s + 1.0);
+            let expected = if expected.is_nan() { 1.0 } else { expected };
+            assert!(
+                (first - expected).abs() < 1e-12,
+                "{s}: {first} vs {expected}"
+            );
+        }
+    }
+
+    #[test]
     fn iterations_that_run_out_give_a_reason() {
         let m = DMatrix::from_row_slice(3, 3, &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 10.0]);
-        let Err(e) = eigenvalues_within(&m, 1) else {
+        let Err(e) = Balanced::of(&m).unwrap().eigenvalues_within(1) else {
             panic!("one QR iteration is not enough for a full 3×3 matrix");
         };
         assert!(
