@@ -75,6 +75,11 @@ impl Simulation<'_> {
     /// integrator step actually evaluates).
     pub fn jacobian(&mut self, continuous: bool) -> Result<DMatrix<f64>, LinearError> {
         let mut differences = Differences::new(self.program.level_count, self.values.len());
+        // Differences on both sides of a state where a rate is infinite (`1/(X - 1)` at
+        // X = 1) exist, but there is nothing there to linearize: the run stops at it.
+        let x = self.levels().to_vec();
+        let d = &mut differences;
+        self.rates_for(&x, &mut d.here, continuous, &mut d.saved)?;
         self.differentiate(continuous, &mut differences)?;
         Ok(differences.matrix)
     }

@@ -213,6 +213,20 @@ fn differences_stay_inside_the_domain() {
 }
 
 #[test]
+fn a_state_where_a_rate_is_infinite_is_not_linearized() {
+    // The differences on either side of X = 1 exist (they gave a mode of -2.8e10).
+    let text = "settings stop = 2, dt = 0.01\ninit X = 1\nflow X = -dt*1/(X-1)";
+    let Err(failure) = session(text).linearize(&RunRequest::default(), None) else {
+        panic!("linearized where the rate is infinite");
+    };
+    let shown = failure.render(&session(text).source);
+    assert!(
+        shown.contains("the flow of `X` became -infinity at TIME = 0"),
+        "{shown}"
+    );
+}
+
+#[test]
 fn adaptive_methods_are_never_reported_unstable_by_dt() {
     let (linear, _) = ship().linearize(&RunRequest::default(), None).unwrap();
     assert!(analysis::stability(&linear, Method::Rk45, 0.5).stable());
