@@ -406,9 +406,7 @@ impl Session {
         if let Some((owner, function)) = var.origin {
             return Err(Failure::Usage(format!(
                 "`{}` is a hidden state of {} in `{}`: set its initial value with the call's own argument",
-                var.name,
-                function.name(),
-                self.model.vars[owner].name
+                var.name, function, self.model.vars[owner].name
             )));
         }
         if var.kind == VarKind::Aux {

@@ -57,7 +57,7 @@ enum Command {
         /// Only the variables within --depth links of this one
         #[arg(long)]
         around: Option<String>,
-        #[arg(long, default_value_t = 2)]
+        #[arg(long, default_value_t = 2, requires = "around")]
         depth: usize,
         #[command(flatten)]
         settings: SettingsArgs,
@@ -97,7 +97,7 @@ enum Command {
         /// The CSV (or TSV) file, with a time column first
         result: PathBuf,
         /// The figure: FILE.svg or FILE.png
-        #[arg(short, long)]
+        #[arg(short, long, value_parser = figure_path)]
         output: PathBuf,
         /// Comma-separated variables to draw (default: every column)
         #[arg(long, value_delimiter = ',', value_parser = trimmed)]

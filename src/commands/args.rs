@@ -31,6 +31,19 @@ impl FigureArgs {
     }
 }
 
+/// A figure's path: its extension picks the format.
+pub(crate) fn figure_path(s: &str) -> Result<PathBuf, String> {
+    let path = PathBuf::from(s);
+    let extension = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    match extension.as_deref() {
+        Some("svg" | "png") => Ok(path),
+        _ => Err(format!("`{s}` is not an .svg or a .png file")),
+    }
+}
+
 pub(crate) fn parse_size(s: &str) -> Result<(u32, u32), String> {
     let (w, h) = s
         .split_once(['x', 'X'])
@@ -145,7 +158,7 @@ pub(crate) struct RunArgs {
     #[arg(long)]
     pub(crate) stats: bool,
     /// Draw the run into FILE.svg or FILE.png (CSV then goes only to -o, if given)
-    #[arg(long)]
+    #[arg(long, value_parser = figure_path)]
     pub(crate) plot: Option<PathBuf>,
     #[command(flatten)]
     pub(crate) figure: FigureArgs,

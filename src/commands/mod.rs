@@ -322,6 +322,14 @@ pub(crate) fn plain(message: String) -> Box<Failed> {
     )
 }
 
+/// A command line that asks for something it cannot have (exit code 2).
+fn usage(message: &str) -> Box<Failed> {
+    Failed::new(
+        stockflow::report::Source::new("", ""),
+        Failure::Usage(message.into()),
+    )
+}
+
 pub(crate) fn test(paths: Vec<PathBuf>, bless: bool, tolerance: Tolerance) -> Outcome {
     use stockflow::regress::{self, Outcome as Test};
     let paths = if paths.is_empty() {
@@ -421,6 +429,11 @@ pub(crate) fn print_stderr(text: &str) {
 }
 
 pub(crate) fn run(args: RunArgs) -> Outcome {
+    if args.plot.is_none() && (args.figure.overlay || args.figure.size.is_some()) {
+        return Err(usage(
+            "--overlay and --size shape the figure of --plot: add --plot FILE.svg (or .png)",
+        ));
+    }
     // Before any output file is made, so that an interrupt always finds it to remove.
     catch_interrupts(Some(GRACE));
     let session = open(&args.file, args.lenient)?;
@@ -580,17 +593,8 @@ pub(crate) fn stage_table(table: &Table, path: &Path) -> io::Result<AtomicFile> 
 }
 
 /// Draws into a temporary file beside `path` and moves it into place.
+/// `path` is an .svg or a .png file (`args::figure_path`).
 pub(crate) fn draw(curves: &Curves, path: &Path, options: &PlotOptions) -> Result<(), Box<Failed>> {
-    let extension = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase);
-    if !matches!(extension.as_deref(), Some("svg" | "png")) {
-        return Err(plain(format!(
-            "{}: a plot is an .svg or a .png file",
-            path.display()
-        )));
-    }
     // `AtomicFile`'s errors name the user's file, not the temporary one beside it.
     let cannot = |e: io::Error| plain(format!("cannot write {e}"));
     let file = AtomicFile::create(path).map_err(cannot)?;

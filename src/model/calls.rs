@@ -187,7 +187,7 @@ impl Resolver<'_> {
                 };
                 (vec![term], call.span)
             }),
-            origin: Some((call.owner, call.spelling.function)),
+            origin: Some((call.owner, call.spelling.name)),
         });
         id
     }

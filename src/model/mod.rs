@@ -129,8 +129,9 @@ pub struct Variable {
     /// Levels only: the flow's terms and the `flow` equation's span.
     pub flow: Option<(Vec<FlowTerm>, Span)>,
     /// For a variable a builtin created (a delay's stage): the variable whose equation holds
-    /// the call, and the function.
-    pub origin: Option<(VarId, Builtin)>,
+    /// the call, and the function's name as the listing spells it (SMOOTHI, not the
+    /// DELAYINF it is computed as).
+    pub origin: Option<(VarId, &'static str)>,
 }
 
 impl Variable {

@@ -9,7 +9,7 @@ use crate::output::analysis::significant;
 use crate::output::{AtomicFile, CsvSink, Sink, Table};
 use crate::report::Source;
 use crate::sim::SettingsOverride;
-use crate::syntax::ast::{EquationKind, Statement};
+use crate::syntax::ast::{EquationKind, Listing, Statement};
 use crate::syntax::parse::{parse_expr, parse_listing};
 use crate::{Failure, RunRequest, Session};
 use std::fmt::Write;
@@ -169,12 +169,15 @@ impl Repl {
         failure.render(&self.session.source)
     }
 
+    /// Every variable is kept, the hidden levels of delays too, so that `show`, `at`, `table`
+    /// and `plot` see what completion offers.
     fn request(&self) -> RunRequest {
         let vars = self
             .session
             .model
-            .listed()
-            .map(|v| self.session.model.vars[v].name.clone())
+            .vars
+            .iter()
+            .map(|v| v.name.clone())
             .collect();
         RunRequest {
             settings: self.settings.clone(),
@@ -185,10 +188,16 @@ impl Repl {
 
     fn run(&mut self, args: &str, progress: &mut dyn FnMut(u64, u64) -> bool) -> Reply {
         let mut settings = self.settings.clone();
+        let mut given = Vec::new();
         for pair in args.split_whitespace() {
+            let key = pair.split('=').next().unwrap_or(pair).to_ascii_lowercase();
+            if given.contains(&key) {
+                return Reply::error(format!("error: `{key}` is given twice\n"));
+            }
             if let Err(e) = settings.apply(pair) {
                 return Reply::error(format!("error: {e}\n"));
             }
+            given.push(key);
         }
         let previous = std::mem::replace(&mut self.settings, settings);
         let request = self.request();
@@ -303,8 +312,7 @@ impl Repl {
                 let _ = writeln!(
                     out,
                     "  hidden state of {} in `{}`",
-                    function.name(),
-                    model.vars[owner].name
+                    function, model.vars[owner].name
                 );
             }
             None => {
@@ -453,6 +461,19 @@ impl Repl {
             Ok(x) => x,
             Err(reply) => return reply,
         };
+        // The rows are the saved ones: `every` picks among them, so it is a whole number of
+        // their spacing (0.75 among rows 0.5 apart would show every 1.5 instead).
+        let saved = spacing(&table.times);
+        if let Some(every) = every
+            && saved.is_finite()
+            && ((every / saved).round() < 1.0
+                || (every / saved - (every / saved).round()).abs() > 1e-9 * (every / saved))
+        {
+            return Reply::error(format!(
+                "error: rows were saved every {}: every= takes a whole number of that (or rerun with save_every=...)\n",
+                significant(saved)
+            ));
+        }
         let width = 14;
         let mut out = format!("{:>width$}", "time");
         for &c in &columns {
@@ -461,11 +482,10 @@ impl Repl {
         out.push('\n');
         for (t, row) in table.times.iter().zip(&table.rows) {
             if let Some(every) = every {
-                // A row is kept when its time is a whole number of `every` from the start.
-                let k = (t - table.times[0]) / every;
-                if (k - k.round()).abs() > 1e-6 * k.abs().clamp(1.0, 1e6)
-                    && every > spacing(&table.times)
-                {
+                // A row is kept when its time is a whole number of `every` from the start,
+                // to within a millionth of the rows' spacing (times are computed, not summed).
+                let from_start = t - table.times[0];
+                if (from_start - (from_start / every).round() * every).abs() > 1e-6 * saved {
                     continue;
                 }
             }
@@ -519,13 +539,16 @@ impl Repl {
             Ok(t) => t,
             Err(reply) => return reply,
         };
-        let columns = if names.is_empty() {
-            (0..table.columns.len()).collect()
-        } else {
-            match self.columns(&names) {
-                Ok(c) => c,
-                Err(reply) => return reply,
-            }
+        // By default the variables the listing defines, as `stockflow run` writes them.
+        let model = &self.session.model;
+        let listed: Vec<&str> = model
+            .listed()
+            .map(|v| model.vars[v].name.as_str())
+            .collect();
+        let names = if names.is_empty() { listed } else { names };
+        let columns = match self.columns(&names) {
+            Ok(c) => c,
+            Err(reply) => return reply,
         };
         match write_csv(table, &columns, path) {
             Ok(()) => Reply::ok(format!("wrote {} rows to {path}\n", table.rows.len())),
@@ -593,16 +616,25 @@ impl Repl {
                 return Reply::error(Source::new("<input>", typed).render(&d));
             }
         };
-        self.pending.clear();
         let mut text = self.session.source.text.clone();
         let current = parse_listing(&text).expect("the model in force parses");
+        if let Some(half) = missing_half(&listing, &current) {
+            return Reply {
+                output: format!("a new level needs both halves: type `{half}` (Ctrl-C drops it)\n"),
+                needs_more: true,
+                ..Reply::default()
+            };
+        }
+        self.pending.clear();
         let mut removed: Vec<std::ops::Range<usize>> = Vec::new();
         let mut names = Vec::new();
         for statement in &listing.statements {
             let Statement::Equation(new) = statement else {
                 continue;
             };
-            names.push(new.name.text.clone());
+            if !names.contains(&new.name.text) {
+                names.push(new.name.text.clone());
+            }
             for old in &current.statements {
                 let Statement::Equation(old) = old else {
                     continue;
@@ -792,4 +824,27 @@ fn write_csv(table: &Table, columns: &[usize], path: &str) -> io::Result<()> {
     sink.finish()?;
     std::io::Write::flush(&mut sink.into_inner()?)?;
     file.commit()
+}
+/// The other half, as a line to type, of a level that `typed` starts and neither it nor the
+/// model has yet: its `init` and its `flow` come on two lines, and neither builds alone.
+fn missing_half(typed: &Listing, current: &Listing) -> Option<String> {
+    let has = |listing: &Listing, kind: EquationKind, key: &str| {
+        listing
+            .statements
+            .iter()
+            .any(|s| matches!(s, Statement::Equation(e) if e.kind == kind && e.name.key() == key))
+    };
+    typed.statements.iter().find_map(|s| {
+        let Statement::Equation(e) = s else {
+            return None;
+        };
+        let other = match e.kind {
+            EquationKind::Init => EquationKind::Flow,
+            EquationKind::Flow => EquationKind::Init,
+            EquationKind::Aux | EquationKind::Const => return None,
+        };
+        let key = e.name.key();
+        (!has(typed, other, &key) && !has(current, other, &key))
+            .then(|| format!("{} {} = ...", other.keyword(), e.name.text))
+    })
 }

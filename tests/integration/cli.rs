@@ -268,9 +268,10 @@ fn a_figure_that_cannot_be_made_leaves_the_csv_as_it_was() {
     std::fs::write(&csv, "old").unwrap();
     let csv = csv.to_str().unwrap();
     let nowhere = dir.path().join("nodir").join("f.svg");
-    for figure in ["f.txt", nowhere.to_str().unwrap()] {
+    // A figure format it cannot draw is a usage error, found before anything runs.
+    for (figure, code) in [("f.txt", 2), (nowhere.to_str().unwrap(), 1)] {
         let out = stockflow(&["run", "models/bathtub.lst", "--plot", figure, "-o", csv]);
-        assert_eq!(out.status.code(), Some(1), "{figure}");
+        assert_eq!(out.status.code(), Some(code), "{figure}");
         assert_eq!(std::fs::read_to_string(csv).unwrap(), "old", "{figure}");
     }
     let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
@@ -451,9 +452,9 @@ fn plot_draws_an_existing_csv() {
         "-o",
         "figure.pdf",
     ]);
-    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(out.status.code(), Some(2));
     assert!(
-        stderr(&out).contains("an .svg or a .png"),
+        stderr(&out).contains("`figure.pdf` is not an .svg or a .png file"),
         "{}",
         stderr(&out)
     );
@@ -485,7 +486,7 @@ fn plots_refuse_what_they_cannot_draw() {
     assert!(stderr(&out).contains("too small"), "{}", stderr(&out));
     let out = stockflow(&["plot", "models/bathtub.golden.csv", "-o", "figure.jpg"]);
     assert!(
-        stderr(&out).contains("figure.jpg: a plot is an .svg or a .png file"),
+        stderr(&out).contains("`figure.jpg` is not an .svg or a .png file"),
         "{}",
         stderr(&out)
     );
