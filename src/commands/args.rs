@@ -95,10 +95,13 @@ pub(crate) struct LinearizeArgs {
 /// The run settings that every command that simulates accepts.
 #[derive(clap::Args)]
 pub(crate) struct SettingsArgs {
+    /// Start time (overrides the listing's settings line, as the flags below do)
     #[arg(long, allow_hyphen_values = true)]
     pub(crate) start: Option<f64>,
+    /// Stop time
     #[arg(long, allow_hyphen_values = true)]
     pub(crate) stop: Option<f64>,
+    /// Time step
     #[arg(long, allow_hyphen_values = true)]
     pub(crate) dt: Option<f64>,
     /// euler, rk2 (Heun), rk4, rk45 (adaptive Dormand-Prince) or ros2 (implicit, for stiff models)
