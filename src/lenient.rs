@@ -94,11 +94,15 @@ fn is_prose(line: &str) -> bool {
     lowercase || adjacent
 }
 
-/// `settings` lines are stockflow's own, never scrambled: they pass through as they are.
+/// `settings` lines are stockflow's own, never scrambled: they pass through as they are. A
+/// line of prose that starts with the word ("Settings used for the run are below.") has no
+/// `key = value`.
 fn is_settings(line: &str) -> bool {
-    line.trim_start()
-        .get(..8)
+    let line = line.trim_start();
+    line.get(..8)
         .is_some_and(|w| w.eq_ignore_ascii_case("settings"))
+        && line[8..].starts_with(char::is_whitespace)
+        && line.contains('=')
 }
 
 /// Characters a PDF puts in text that are not seen: a byte-order mark, zero-width spaces and

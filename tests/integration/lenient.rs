@@ -241,6 +241,26 @@ fn text_before_the_first_equation_and_invisible_marks_are_passed_over() {
 }
 
 #[test]
+fn prose_that_starts_with_settings_is_prose() {
+    let text = "Settings used for the run are below.\nsettings stop = 2, dt = 1\naux X = 1\n";
+    let fixed = fix(text);
+    assert!(
+        fixed
+            .listing
+            .starts_with("settings stop = 2, dt = 1\nconst X = 1\n"),
+        "{}",
+        fixed.listing
+    );
+    assert!(
+        fixed
+            .report()
+            .contains("prose line skipped: `Settings used"),
+        "{}",
+        fixed.report()
+    );
+}
+
+#[test]
 fn typeset_minus_and_times_signs_and_word_operators_are_read() {
     let text = "aux X = IF(TIME > 1 AND TIME = 3, 1, 0)\naux Y = 2\u{d7}X \u{2212} 1 \u{2013} X\n";
     let fixed = fix(text);
