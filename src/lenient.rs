@@ -105,8 +105,8 @@ fn is_settings(line: &str) -> bool {
         && line.contains('=')
 }
 
-/// Characters a PDF puts in text that are not seen: a byte-order mark, zero-width spaces and
-/// joiners, a soft hyphen.
+/// Characters a PDF puts in text that are not seen, and that break no word: a byte-order mark,
+/// zero-width spaces and joiners, a soft hyphen.
 fn is_invisible(c: char) -> bool {
     matches!(
         c,
@@ -139,10 +139,30 @@ fn is_page_number(line: &str, tokens: &[Token]) -> bool {
             .is_some_and(|t| t.kind != Kind::Number && operand_end(t))
 }
 
+/// `line` without its invisible characters, reported: one inside a name (`K2\u{200b}3`) is
+/// no break in it.
+fn visible(line: &str, line_no: usize, repairs: &mut Vec<Repair>) -> String {
+    let hidden: Vec<String> = line
+        .chars()
+        .filter(|&c| is_invisible(c))
+        .map(|c| format!("U+{:04X}", c as u32))
+        .collect();
+    if hidden.is_empty() {
+        return line.to_string();
+    }
+    repairs.push(Repair {
+        line: line_no,
+        what: format!("invisible characters removed: {}", hidden.join(", ")),
+    });
+    line.chars().filter(|&c| !is_invisible(c)).collect()
+}
+
 fn lex(text: &str, repairs: &mut Vec<Repair>) -> Vec<Token> {
     let mut tokens = Vec::new();
     for (n, line) in lines(text).enumerate() {
         let line_no = n + 1;
+        let line = visible(line, line_no, repairs);
+        let line = line.as_str();
         if is_settings(line) {
             continue;
         }
@@ -168,7 +188,7 @@ fn lex(text: &str, repairs: &mut Vec<Repair>) -> Vec<Token> {
         let mut spaced = true;
         while i < chars.len() {
             let c = chars[i];
-            if c.is_whitespace() || is_invisible(c) {
+            if c.is_whitespace() {
                 spaced = true;
                 i += 1;
                 continue;

@@ -241,6 +241,18 @@ fn text_before_the_first_equation_and_invisible_marks_are_passed_over() {
 }
 
 #[test]
+fn an_invisible_character_inside_a_name_is_removed() {
+    let fixed = pasted_with("K23 = 15", "K2\u{200b}3 = 15");
+    assert!(fixed.problems.is_empty(), "{}", fixed.report());
+    assert!(
+        fixed
+            .report()
+            .contains("invisible characters removed: U+200B")
+    );
+    assert_same_model(&session(&fixed.listing), &clean("ship_autopilot"));
+}
+
+#[test]
 fn prose_that_starts_with_settings_is_prose() {
     let text = "Settings used for the run are below.\nsettings stop = 2, dt = 1\naux X = 1\n";
     let fixed = fix(text);
