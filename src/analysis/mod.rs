@@ -106,17 +106,26 @@ impl Balanced {
                     .into(),
             ));
         }
-        // Balanced first, then scaled: scaling a matrix that spans 1e±200 to unit size
-        // first would put its smallest entries below the smallest double.
+        // Balanced first, then scaled: scaling a matrix that spans 1e±200 first would put its
+        // smallest entries below the smallest double. And, as `dgeev` does, scaled only when
+        // its largest entry lies outside [2^-460, 2^460], and then only to that range's edge,
+        // so that `diag(-1e200, -1e-200)` keeps its small eigenvalue.
         let (mut matrix, factors) = balance(jacobian.clone());
         let largest = matrix.amax();
-        // 2^k with |k| <= 1000 is a normal number (a subnormal largest entry still scales up).
         let exponent = if largest > 0.0 {
-            (-largest.log2().floor()).clamp(-1000.0, 1000.0) as i32
+            let k = largest.log2().floor();
+            (if k > 460.0 {
+                460.0 - k
+            } else if k < -460.0 {
+                -460.0 - k
+            } else {
+                0.0
+            }) as i32
         } else {
             0
         };
-        let scale = 2f64.powi(exponent);
+        // Twice, as 2^k alone would overflow for the smallest subnormals (k up to 614).
+        let scale = 2f64.powi(exponent / 2) * 2f64.powi(exponent - exponent / 2);
         matrix *= scale;
         Ok(Balanced {
             matrix,
@@ -153,7 +162,7 @@ impl Balanced {
     /// where inverse iteration is well conditioned, and taken back through `D`. The shares
     /// are taken relative to the largest component, whose square could overflow.
     fn shares(&self, eigenvalue: Complex<f64>) -> Vec<(usize, f64)> {
-        let v = eigenvector(&self.matrix, eigenvalue * self.scale);
+        let v = eigenvector(&self.matrix, eigenvalue, self.scale);
         let magnitudes: Vec<f64> = v
             .iter()
             .zip(&self.factors)
@@ -229,10 +238,14 @@ fn balance(mut a: DMatrix<f64>) -> (DMatrix<f64>, Vec<f64>) {
     (a, factors)
 }
 
-/// The eigenvector of `eigenvalue` by inverse iteration on `A - (λ + ε)I`.
-fn eigenvector(a: &DMatrix<f64>, eigenvalue: Complex<f64>) -> DVector<Complex<f64>> {
+/// The eigenvector of `eigenvalue` of the Jacobian by inverse iteration on `A - (λ + ε)I`,
+/// where `A` is the Jacobian times `scale` (balanced: the eigenvectors are `D⁻¹` times the
+/// Jacobian's). ε is 1e-9·(1 + |λ|) in the Jacobian's own units: taken in `A`'s, where the
+/// largest entry is about 1, it could exceed the gap between the slow modes of a stiff model
+/// and give a mixture of their eigenvectors.
+fn eigenvector(a: &DMatrix<f64>, eigenvalue: Complex<f64>, scale: f64) -> DVector<Complex<f64>> {
     let n = a.nrows();
-    let shift = eigenvalue + Complex::new(1e-9 * (1.0 + eigenvalue.norm()), 0.0);
+    let shift = (eigenvalue + Complex::new(1e-9 * (1.0 + eigenvalue.norm()), 0.0)) * scale;
     let shifted = a.map(|x| Complex::new(x, 0.0)) - DMatrix::<Complex<f64>>::identity(n, n) * shift;
     let lu = shifted.lu();
     let mut v = DVector::from_element(n, Complex::new(1.0, 0.0));
@@ -314,6 +327,43 @@ mod tests {
                 "{s}: {first} vs {expected}"
             );
         }
+    }
+
+    #[test]
+    fn a_stiff_models_slow_modes_keep_their_own_eigenvectors() {
+        // FAST follows SLOW at rate 1e10; SLOW decays at 1 and is fed by OTHER, which
+        // decays at 3. Mode -1 is FAST and SLOW alike; mode -3 is (-1/4, -1/4, 1).
+        let m = DMatrix::from_row_slice(3, 3, &[-1e10, 1e10, 0.0, 0.0, -1.0, 0.5, 0.0, 0.0, -3.0]);
+        let found = modes(&m).unwrap();
+        let share = |mode: usize, level: usize| {
+            found[mode]
+                .shares
+                .iter()
+                .find(|(i, _)| *i == level)
+                .unwrap()
+                .1
+        };
+        assert!((found[1].eigenvalue.re + 3.0).abs() < 1e-9);
+        assert!((found[2].eigenvalue.re + 1.0).abs() < 1e-9);
+        for (mode, expected) in [
+            (1, [1.0 / 18.0, 1.0 / 18.0, 16.0 / 18.0]),
+            (2, [0.5, 0.5, 0.0]),
+        ] {
+            for (level, expected) in expected.into_iter().enumerate() {
+                let got = share(mode, level);
+                assert!(
+                    (got - expected).abs() < 1e-6,
+                    "mode {mode} level {level}: {got}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_small_eigenvalue_beside_a_huge_one_is_kept() {
+        let z = eigenvalues(2, &[-1e200, 0.0, 0.0, -1e-200]);
+        assert_eq!(z[0].re, -1e200);
+        assert_eq!(z[1].re, -1e-200);
     }
 
     #[test]
