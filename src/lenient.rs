@@ -63,7 +63,8 @@ fn is_keyword(word: &str) -> bool {
 }
 
 /// A line of prose (or markup) among the equations: no `=`, and words no formula has.
-fn is_prose(line: &str) -> bool {
+/// `continues` says the text before it ends with an operator, so it is a formula's next line.
+fn is_prose(line: &str, continues: bool) -> bool {
     let trimmed = line.trim();
     if trimmed.starts_with("```") {
         return true;
@@ -71,26 +72,29 @@ fn is_prose(line: &str) -> bool {
     if trimmed.contains('=') || trimmed.is_empty() {
         return false;
     }
+    let is_word = |w: &str| w.chars().all(|c| c.is_ascii_alphabetic()) && !is_keyword(w);
     let words: Vec<&str> = trimmed
         .split(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
         .filter(|w| !w.is_empty() && w.chars().next().is_some_and(|c| c.is_ascii_alphabetic()))
-        .filter(|w| !is_keyword(w))
+        .filter(|w| !is_keyword(w) && !is_word_operator(w))
         .collect();
-    // A wrapped line of a formula over lower-case names (`-dt*outflow`) is no prose: words
-    // joined by arithmetic are a formula's, unless two words stand side by side.
-    let arithmetic = trimmed.contains(['+', '-', '*', '/', '^']);
-    let lowercase = !arithmetic
+    // The next line of a formula (after an operator, or starting with one: `-dt*outflow`,
+    // `AND x < 0.9`) may hold lower-case names; it is prose only if two words stand side by
+    // side.
+    let first_word = trimmed.split(|c: char| !c.is_ascii_alphabetic()).next();
+    let formula = continues
+        || trimmed.starts_with(['+', '-', '*', '/', '^'])
+        || first_word.is_some_and(is_word_operator);
+    let lowercase = !formula
         && words
             .iter()
             .any(|w| w.len() > 2 && w.chars().any(|c| c.is_ascii_lowercase()));
     let adjacent = trimmed
         .split_whitespace()
+        .map(|w| w.trim_end_matches(['.', ':', ';', '!', '?']))
         .collect::<Vec<_>>()
         .windows(2)
-        .any(|p| {
-            p.iter()
-                .all(|w| w.chars().all(|c| c.is_ascii_alphabetic()) && !is_keyword(w))
-        });
+        .any(|p| p.iter().all(|w| is_word(w) && !is_word_operator(w)));
     lowercase || adjacent
 }
 
@@ -158,7 +162,7 @@ fn visible(line: &str, line_no: usize, repairs: &mut Vec<Repair>) -> String {
 }
 
 fn lex(text: &str, repairs: &mut Vec<Repair>) -> Vec<Token> {
-    let mut tokens = Vec::new();
+    let mut tokens: Vec<Token> = Vec::new();
     for (n, line) in lines(text).enumerate() {
         let line_no = n + 1;
         let line = visible(line, line_no, repairs);
@@ -166,7 +170,12 @@ fn lex(text: &str, repairs: &mut Vec<Repair>) -> Vec<Token> {
         if is_settings(line) {
             continue;
         }
-        let skipped = if is_prose(line) {
+        let continues = tokens
+            .iter()
+            .rev()
+            .find(|t| t.kind != Kind::Keyword)
+            .is_some_and(|t| t.kind == Kind::Symbol && !operand_end(t));
+        let skipped = if is_prose(line, continues) {
             "prose line"
         } else if is_page_number(line, &tokens) {
             "page number"
@@ -223,15 +232,9 @@ fn lex(text: &str, repairs: &mut Vec<Repair>) -> Vec<Token> {
                                 && chars.get(i + 2).is_some_and(|e| e.is_ascii_digit()))
                     });
                 if exponent {
-                    let mantissa_end = i;
                     i += 2;
                     while i < chars.len() && chars[i].is_ascii_digit() {
                         i += 1;
-                    }
-                    // `0E1 = ...` is `0` glued to the name `E1` that an equation defines, as
-                    // `0ALFA11 = ...` is: a number is never defined.
-                    if defines(&chars[i..]) {
-                        i = mantissa_end;
                     }
                 }
                 Kind::Number
@@ -275,12 +278,6 @@ fn lex(text: &str, repairs: &mut Vec<Repair>) -> Vec<Token> {
         }
     }
     tokens
-}
-
-/// Whether the text after a token is `=` (not `==`): what follows a name an equation defines.
-fn defines(rest: &[char]) -> bool {
-    let mut rest = rest.iter().skip_while(|c| c.is_whitespace());
-    rest.next() == Some(&'=') && rest.next() != Some(&'=')
 }
 
 fn is_word_operator(word: &str) -> bool {
@@ -352,6 +349,43 @@ fn split_glued_keywords(tokens: Vec<Token>, repairs: &mut Vec<Repair>) -> Vec<To
             }
             None => out.push(t),
         }
+    }
+    out
+}
+
+/// `1E1 = ...` is `1` glued to `E1 = ...` when another equation defines `E1` (its init, say):
+/// a number is never defined. Where no equation defines `E1`, the `=` is a comparison with the
+/// number 1e1 (`aux FLAG = 1E2 = X`).
+fn split_exponent_names(tokens: Vec<Token>, repairs: &mut Vec<Repair>) -> Vec<Token> {
+    let names = defined(&tokens);
+    let mut out = Vec::new();
+    for (i, t) in tokens.iter().enumerate() {
+        let cut = t.text.find(['e', 'E']).filter(|&cut| {
+            let name = &t.text[cut..];
+            t.kind == Kind::Number
+                && name[1..].chars().all(|c| c.is_ascii_digit())
+                && tokens.get(i + 1).is_some_and(|n| n.text == "=")
+                && names.contains(&name.to_ascii_uppercase())
+        });
+        let Some(cut) = cut else {
+            out.push(t.clone());
+            continue;
+        };
+        let (number, name) = t.text.split_at(cut);
+        repairs.push(Repair {
+            line: t.line,
+            what: format!("split `{}` into `{number}` and `{name}`", t.text),
+        });
+        out.push(Token {
+            text: number.to_string(),
+            ..t.clone()
+        });
+        out.push(Token {
+            kind: Kind::Name,
+            text: name.to_string(),
+            spaced: false,
+            ..t.clone()
+        });
     }
     out
 }
@@ -491,6 +525,7 @@ pub fn fix(text: &str) -> Fixed {
     let mut repairs = Vec::new();
     let tokens = lex(text, &mut repairs);
     let tokens = split_glued_keywords(tokens, &mut repairs);
+    let tokens = split_exponent_names(tokens, &mut repairs);
     let tokens = join_operators(tokens, &mut repairs);
     let mut problems = Vec::new();
     let found = equations(&tokens, &mut repairs, &mut problems);
@@ -552,7 +587,7 @@ pub fn fix(text: &str) -> Fixed {
         }
     }
     problems.extend(undefined(&found));
-    if found.is_empty() && lines(text).any(|l| !l.trim().is_empty() && !is_prose(l)) {
+    if found.is_empty() && lines(text).any(|l| !l.trim().is_empty() && !is_prose(l, false)) {
         problems.push("no equations found: nothing of the form `NAME = expression`".into());
     }
     if let Some(first) = tokens.iter().find(|t| t.kind != Kind::Keyword)

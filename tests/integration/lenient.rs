@@ -222,6 +222,57 @@ fn a_number_glued_to_a_name_like_an_exponent_is_split() {
 }
 
 #[test]
+fn a_number_like_an_exponent_before_a_comparison_stays_a_number() {
+    for (text, kept) in [
+        (
+            "init X = 1\nflow X = -dt*R\naux R = 0.1*X*FLAG\naux FLAG = 1E2 = X\n",
+            "aux FLAG = 1E2 = X\n",
+        ),
+        (
+            "init X = 1\nflow X = -dt*R\naux R = IF(1E3 = X, 1, 0)\n",
+            "aux R = IF(1E3 = X, 1, 0)\n",
+        ),
+    ] {
+        let fixed = fix(text);
+        assert!(fixed.problems.is_empty(), "{}", fixed.report());
+        assert!(fixed.listing.contains(kept), "{}", fixed.listing);
+    }
+}
+
+#[test]
+fn short_captions_with_dashes_or_slashes_are_prose() {
+    let text = std::fs::read_to_string(root().join("tests/lenient/sir_epidemic.txt")).unwrap();
+    let table = "Table 2. The parameters of the epidemic in the lecture.";
+    assert!(text.contains(table));
+    for caption in [
+        "Figure 2-1: block diagram.",
+        "Units: people/day, see p. 12.",
+        "Table 3 - parameters",
+    ] {
+        let fixed = fix(&text.replace(table, caption));
+        assert!(fixed.problems.is_empty(), "{caption}: {}", fixed.report());
+        assert_same_model(&session(&fixed.listing), &clean("sir_epidemic"));
+    }
+}
+
+#[test]
+fn a_wrapped_line_that_starts_with_and_continues_the_formula() {
+    for and in ["AND X < 0.9", "and X < 0.9"] {
+        let text =
+            format!("init X = 1\nflow X = -dt*R\naux R = 0.1*FLAG\naux FLAG = X > 0.5\n{and}\n");
+        let fixed = fix(&text);
+        assert!(fixed.problems.is_empty(), "{}", fixed.report());
+        assert!(
+            fixed
+                .listing
+                .contains(&format!("aux FLAG = X > 0.5 {} X < 0.9\n", &and[..3])),
+            "{}",
+            fixed.listing
+        );
+    }
+}
+
+#[test]
 fn text_before_the_first_equation_and_invisible_marks_are_passed_over() {
     for first in [
         "\u{feff}aux SPEED = 2*S",
