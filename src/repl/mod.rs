@@ -98,6 +98,8 @@ pub struct Repl {
     last: Option<Table>,
     /// An equation being typed over several lines.
     pending: String,
+    /// The other half of a new level that `pending` starts (`flow Q = ...`), awaited next.
+    half: Option<String>,
 }
 
 impl Repl {
@@ -111,12 +113,14 @@ impl Repl {
             settings: SettingsOverride::default(),
             last: None,
             pending: String::new(),
+            half: None,
         }
     }
 
     /// Forgets an equation typed halfway (Ctrl-C at the continuation prompt).
     pub fn drop_pending(&mut self) {
         self.pending.clear();
+        self.half = None;
     }
 
     /// Every name a completion may offer: variables, functions and commands.
@@ -128,6 +132,19 @@ impl Repl {
 
     /// Handles one line of input; `progress` may cancel a run (Ctrl-C).
     pub fn handle(&mut self, line: &str, progress: &mut dyn FnMut(u64, u64) -> bool) -> Reply {
+        if let Some(half) = self.half.take() {
+            let first = line.split_whitespace().next().unwrap_or("");
+            if !["init", "flow"]
+                .iter()
+                .any(|k| k.eq_ignore_ascii_case(first))
+            {
+                self.pending.clear();
+                let mut reply = self.handle(line, progress);
+                let dropped = format!("the half-typed level is dropped (it waited for `{half}`)\n");
+                reply.output.insert_str(0, &dropped);
+                return reply;
+            }
+        }
         if !self.pending.is_empty() {
             return self.equation(line);
         }
@@ -190,7 +207,7 @@ impl Repl {
         let mut settings = self.settings.clone();
         let mut given = Vec::new();
         for pair in args.split_whitespace() {
-            let key = pair.split('=').next().unwrap_or(pair).to_ascii_lowercase();
+            let key = pair.split('=').next().unwrap_or(pair).to_string();
             if given.contains(&key) {
                 return Reply::error(format!("error: `{key}` is given twice\n"));
             }
@@ -619,6 +636,7 @@ impl Repl {
         let mut text = self.session.source.text.clone();
         let current = parse_listing(&text).expect("the model in force parses");
         if let Some(half) = missing_half(&listing, &current) {
+            self.half = Some(half.clone());
             return Reply {
                 output: format!("a new level needs both halves: type `{half}` (Ctrl-C drops it)\n"),
                 needs_more: true,
@@ -762,11 +780,13 @@ fn collect_names(e: &crate::syntax::ast::Expr, out: &mut Vec<(crate::diagnostic:
 }
 
 /// The smallest interval between saved rows.
+/// The saved rows' spacing: the largest gap, as the last row (the stop time) may come sooner
+/// than a whole spacing after the one before it.
 fn spacing(times: &[f64]) -> f64 {
     times
         .windows(2)
         .map(|w| w[1] - w[0])
-        .fold(f64::INFINITY, f64::min)
+        .fold(f64::NEG_INFINITY, f64::max)
 }
 
 fn list(names: &[String]) -> String {
