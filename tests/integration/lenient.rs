@@ -153,6 +153,13 @@ fn pasted_with(from: &str, to: &str) -> stockflow::lenient::Fixed {
     fix(&text.replacen(from, to, 1))
 }
 
+/// The listing `text` is rebuilt into, which must need no fixing by hand.
+fn rebuilt(text: &str) -> String {
+    let fixed = fix(text);
+    assert!(fixed.problems.is_empty(), "{}", fixed.report());
+    fixed.listing
+}
+
 #[test]
 fn a_page_number_after_a_name_or_bracket_is_skipped_and_reported() {
     for (from, to) in [
@@ -187,15 +194,16 @@ fn a_lone_number_after_a_number_is_refused_not_glued() {
 #[test]
 fn a_wrapped_term_over_lower_case_names_is_kept() {
     let text = "settings start = 0, stop = 2, dt = 1\ninit stock = 10\nflow stock = +dt*inflow\n    -dt*outflow\nconst inflow = 1\nconst outflow = 3\n";
-    let fixed = fix(text);
+    let listing = rebuilt(text);
     assert!(
-        fixed
-            .listing
-            .contains("flow stock = +dt*inflow-dt*outflow\n"),
-        "{}",
-        fixed.listing
+        listing.contains("flow stock = +dt*inflow-dt*outflow\n"),
+        "{listing}"
     );
-    assert!(!fixed.report().contains("prose"), "{}", fixed.report());
+    assert!(
+        !fix(text).report().contains("prose"),
+        "{}",
+        fix(text).report()
+    );
 }
 
 #[test]
@@ -210,14 +218,10 @@ fn a_keyword_is_split_off_a_name_only_where_the_case_changes() {
 #[test]
 fn a_number_glued_to_a_name_like_an_exponent_is_split() {
     let text = "init E1 = 1E1 = +dt*RATEflow E2 = 0init E2 = +dt*RATE\naux RATE = 1\n";
-    let fixed = fix(text);
-    assert!(fixed.problems.is_empty(), "{}", fixed.report());
+    let listing = rebuilt(text);
     assert!(
-        fixed
-            .listing
-            .starts_with("init E1 = 1\nflow E1 = +dt*RATE\ninit E2 = 0\n"),
-        "{}",
-        fixed.listing
+        listing.starts_with("init E1 = 1\nflow E1 = +dt*RATE\ninit E2 = 0\n"),
+        "{listing}"
     );
 }
 
@@ -233,9 +237,8 @@ fn a_number_like_an_exponent_before_a_comparison_stays_a_number() {
             "aux R = IF(1E3 = X, 1, 0)\n",
         ),
     ] {
-        let fixed = fix(text);
-        assert!(fixed.problems.is_empty(), "{}", fixed.report());
-        assert!(fixed.listing.contains(kept), "{}", fixed.listing);
+        let listing = rebuilt(text);
+        assert!(listing.contains(kept), "{listing}");
     }
 }
 
@@ -249,9 +252,8 @@ fn short_captions_with_dashes_or_slashes_are_prose() {
         "Units: people/day, see p. 12.",
         "Table 3 - parameters",
     ] {
-        let fixed = fix(&text.replace(table, caption));
-        assert!(fixed.problems.is_empty(), "{caption}: {}", fixed.report());
-        assert_same_model(&session(&fixed.listing), &clean("sir_epidemic"));
+        let listing = rebuilt(&text.replace(table, caption));
+        assert_same_model(&session(&listing), &clean("sir_epidemic"));
     }
 }
 
@@ -260,15 +262,9 @@ fn a_wrapped_line_that_starts_with_and_continues_the_formula() {
     for and in ["AND X < 0.9", "and X < 0.9"] {
         let text =
             format!("init X = 1\nflow X = -dt*R\naux R = 0.1*FLAG\naux FLAG = X > 0.5\n{and}\n");
-        let fixed = fix(&text);
-        assert!(fixed.problems.is_empty(), "{}", fixed.report());
-        assert!(
-            fixed
-                .listing
-                .contains(&format!("aux FLAG = X > 0.5 {} X < 0.9\n", &and[..3])),
-            "{}",
-            fixed.listing
-        );
+        let listing = rebuilt(&text);
+        let joined = format!("aux FLAG = X > 0.5 {} X < 0.9\n", &and[..3]);
+        assert!(listing.contains(&joined), "{listing}");
     }
 }
 
@@ -279,15 +275,10 @@ fn text_before_the_first_equation_and_invisible_marks_are_passed_over() {
         "MODEL: aux SPEED = 2*S",
         "• aux SPEED\u{200b} = 2*S",
     ] {
-        let fixed = fix(&format!(
+        let listing = rebuilt(&format!(
             "{first}\ninit S = 1\nflow S = +dt*R\nconst R = 1\n"
         ));
-        assert!(fixed.problems.is_empty(), "{}", fixed.report());
-        assert!(
-            fixed.listing.contains("aux SPEED = 2*S\n"),
-            "{first}: {}",
-            fixed.listing
-        );
+        assert!(listing.contains("aux SPEED = 2*S\n"), "{first}: {listing}");
     }
 }
 
@@ -306,14 +297,12 @@ fn an_invisible_character_inside_a_name_is_removed() {
 #[test]
 fn prose_that_starts_with_settings_is_prose() {
     let text = "Settings used for the run are below.\nsettings stop = 2, dt = 1\naux X = 1\n";
-    let fixed = fix(text);
+    let listing = rebuilt(text);
     assert!(
-        fixed
-            .listing
-            .starts_with("settings stop = 2, dt = 1\nconst X = 1\n"),
-        "{}",
-        fixed.listing
+        listing.starts_with("settings stop = 2, dt = 1\nconst X = 1\n"),
+        "{listing}"
     );
+    let fixed = fix(text);
     assert!(
         fixed
             .report()
@@ -326,14 +315,14 @@ fn prose_that_starts_with_settings_is_prose() {
 #[test]
 fn typeset_minus_and_times_signs_and_word_operators_are_read() {
     let text = "aux X = IF(TIME > 1 AND TIME = 3, 1, 0)\naux Y = 2\u{d7}X \u{2212} 1 \u{2013} X\n";
-    let fixed = fix(text);
-    assert!(fixed.problems.is_empty(), "{}", fixed.report());
+    let listing = rebuilt(text);
     assert!(
-        fixed
-            .listing
-            .contains("aux X = IF(TIME > 1 AND TIME = 3, 1, 0)\naux Y = 2*X-1-X\n"),
-        "{}",
-        fixed.listing
+        listing.contains("aux X = IF(TIME > 1 AND TIME = 3, 1, 0)\naux Y = 2*X-1-X\n"),
+        "{listing}"
     );
-    assert!(fixed.report().contains("`\u{2212}` (U+2212) read as `-`"));
+    assert!(
+        fix(text)
+            .report()
+            .contains("`\u{2212}` (U+2212) read as `-`")
+    );
 }
