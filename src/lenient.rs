@@ -132,15 +132,11 @@ fn typeset_operator(c: char) -> Option<&'static str> {
 /// between equations, as nothing can follow those without an operator. After a number it
 /// may as well be the rest of that number, broken across lines (`.0592` and `1136`), so there
 /// `equations` refuses the two side by side rather than guess.
-fn is_page_number(line: &str, tokens: &[Token]) -> bool {
+fn is_page_number(line: &str, last: Option<&Token>) -> bool {
     let trimmed = line.trim();
     !trimmed.is_empty()
         && trimmed.chars().all(|c| c.is_ascii_digit())
-        && tokens
-            .iter()
-            .rev()
-            .find(|t| t.kind != Kind::Keyword)
-            .is_some_and(|t| t.kind != Kind::Number && operand_end(t))
+        && last.is_some_and(|t| t.kind != Kind::Number && operand_end(t))
 }
 
 /// `line` without its invisible characters, reported: one inside a name (`K2\u{200b}3`) is
@@ -170,14 +166,12 @@ fn lex(text: &str, repairs: &mut Vec<Repair>) -> Vec<Token> {
         if is_settings(line) {
             continue;
         }
-        let continues = tokens
-            .iter()
-            .rev()
-            .find(|t| t.kind != Kind::Keyword)
-            .is_some_and(|t| t.kind == Kind::Symbol && !operand_end(t));
+        // The text so far, less the keywords that float anywhere.
+        let last = tokens.iter().rev().find(|t| t.kind != Kind::Keyword);
+        let continues = last.is_some_and(|t| t.kind == Kind::Symbol && !operand_end(t));
         let skipped = if is_prose(line, continues) {
             "prose line"
-        } else if is_page_number(line, &tokens) {
+        } else if is_page_number(line, last) {
             "page number"
         } else {
             ""
