@@ -491,6 +491,8 @@ impl Repl {
                 significant(saved)
             ));
         }
+        // A run of one row has no spacing: its row is a whole number of anything from itself.
+        let tolerance = if saved.is_finite() { 1e-6 * saved } else { 0.0 };
         let width = 14;
         let mut out = format!("{:>width$}", "time");
         for &c in &columns {
@@ -502,7 +504,7 @@ impl Repl {
                 // A row is kept when its time is a whole number of `every` from the start,
                 // to within a millionth of the rows' spacing (times are computed, not summed).
                 let from_start = t - table.times[0];
-                if (from_start - (from_start / every).round() * every).abs() > 1e-6 * saved {
+                if (from_start - (from_start / every).round() * every).abs() > tolerance {
                     continue;
                 }
             }
@@ -556,7 +558,8 @@ impl Repl {
             Ok(t) => t,
             Err(reply) => return reply,
         };
-        // By default the variables the listing defines, as `stockflow run` writes them.
+        // By default the variables the listing defines, its constants too; hidden levels only
+        // when named.
         let model = &self.session.model;
         let listed: Vec<&str> = model
             .listed()
