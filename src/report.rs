@@ -28,8 +28,8 @@ impl Source {
     /// (old Mac files), as the grammar's whitespace allows.
     pub fn line_col(&self, offset: usize) -> (usize, usize) {
         let offset = self.text.floor_char_boundary(offset);
-        // The line holding `offset`; an offset between a `\r` and its `\n` counts, as
-        // `lines` reads it, as the start of the next line.
+        // The line holding `offset`; an offset between a `\r` and its `\n` is, as `lines`
+        // reads it, the end of the line they break.
         let line = self.line_starts.partition_point(|&start| start <= offset) - 1;
         let mut lines = lines(&self.text[self.line_starts[line]..offset]);
         let last = lines.next_back().unwrap_or("");
@@ -179,7 +179,7 @@ mod tests {
     }
 
     #[test]
-    fn the_line_index_places_every_offset_as_reading_from_the_start_does() {
+    fn the_line_index_places_every_offset_where_walking_the_text_does() {
         let text = "a\r\r\nbé\n\rc\r\n\n\rd\re";
         let src = Source::new("m.lst", text);
         for offset in 0..=text.len() {
