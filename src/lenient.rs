@@ -82,9 +82,8 @@ fn is_prose(line: &str, continues: bool) -> bool {
     // `AND x < 0.9`) may hold lower-case names; it is prose only if two words stand side by
     // side.
     let first_word = trimmed.split(|c: char| !c.is_ascii_alphabetic()).next();
-    let formula = continues
-        || trimmed.starts_with(['+', '-', '*', '/', '^'])
-        || first_word.is_some_and(is_word_operator);
+    let formula =
+        continues || starts_after_operand(trimmed) || first_word.is_some_and(is_word_operator);
     let lowercase = !formula
         && words
             .iter()
@@ -128,10 +127,11 @@ fn typeset_operator(c: char) -> Option<&'static str> {
     }
 }
 
-/// A line that holds a whole number alone, after a name or a closing bracket: a page number
+/// A line that holds a whole number alone after a name or a closing bracket: a page number
 /// between equations, as nothing can follow those without an operator. After a number it
-/// may as well be the rest of that number, broken across lines (`.0592` and `1136`), so there
-/// `equations` refuses the two side by side rather than guess.
+/// may as well be the rest of that number, broken across lines (`.0592` and `1136`), and after
+/// an operator an operand, so there `equations` refuses two operands side by side rather than
+/// guess.
 fn is_page_number(line: &str, last: Option<&Token>) -> bool {
     let trimmed = line.trim();
     !trimmed.is_empty()
@@ -139,39 +139,99 @@ fn is_page_number(line: &str, last: Option<&Token>) -> bool {
         && last.is_some_and(|t| t.kind != Kind::Number && operand_end(t))
 }
 
-/// `line` without its invisible characters, reported: one inside a name (`K2\u{200b}3`) is
-/// no break in it.
-fn visible(line: &str, line_no: usize, repairs: &mut Vec<Repair>) -> String {
+/// `line` as plain ASCII operators, reported: without its invisible characters (one inside a
+/// name, `K2\u{200b}3`, is no break in it) and with typeset operators read as theirs, before
+/// anything asks whether the line is prose (`− perceived` starts with an operator).
+fn plain(line: &str, line_no: usize, repairs: &mut Vec<Repair>) -> String {
     let hidden: Vec<String> = line
         .chars()
         .filter(|&c| is_invisible(c))
         .map(|c| format!("U+{:04X}", c as u32))
         .collect();
-    if hidden.is_empty() {
-        return line.to_string();
+    if !hidden.is_empty() {
+        repairs.push(Repair {
+            line: line_no,
+            what: format!("invisible characters removed: {}", hidden.join(", ")),
+        });
     }
-    repairs.push(Repair {
-        line: line_no,
-        what: format!("invisible characters removed: {}", hidden.join(", ")),
-    });
-    line.chars().filter(|&c| !is_invisible(c)).collect()
+    let mut out = String::with_capacity(line.len());
+    for c in line.chars().filter(|&c| !is_invisible(c)) {
+        match typeset_operator(c) {
+            Some(op) => {
+                repairs.push(Repair {
+                    line: line_no,
+                    what: format!("`{c}` (U+{:04X}) read as `{op}`", c as u32),
+                });
+                out.push_str(op);
+            }
+            None => out.push(c),
+        }
+    }
+    out
+}
+
+/// A line that marks a page and can be no operand: `- 12 -` (a centred page number) or
+/// `Page 3`, `Page 3 of 12`.
+fn is_page_mark(line: &str) -> bool {
+    let line = line.replace('\u{2014}', "-");
+    let words: Vec<&str> = line.split_whitespace().collect();
+    let number = |w: &str| !w.is_empty() && w.chars().all(|c| c.is_ascii_digit());
+    match words.as_slice() {
+        ["-", n, "-"] => number(n),
+        [page, n] => page.eq_ignore_ascii_case("page") && number(n),
+        [page, n, of, m] => {
+            page.eq_ignore_ascii_case("page")
+                && number(n)
+                && of.eq_ignore_ascii_case("of")
+                && number(m)
+        }
+        [w] => w.len() > 2 && w.starts_with('-') && w.ends_with('-') && number(&w[1..w.len() - 1]),
+        _ => false,
+    }
+}
+
+/// Whether the text so far (less the keywords that float anywhere) leaves a formula waiting
+/// for its next line: it ends with an operator or a function's name, or with a number alone
+/// on its line after an operator (a page number, or an operand: `equations` then refuses the
+/// operands side by side, rather than a lower-case line after it being taken for prose).
+fn continues_formula(tokens: &[Token]) -> bool {
+    let mut before = tokens.iter().rev().filter(|t| t.kind != Kind::Keyword);
+    let waits = |t: &Token| {
+        t.kind == Kind::Symbol && !operand_end(t)
+            || t.kind == Kind::Name
+                && crate::builtins::Builtin::lookup(&t.text.to_ascii_uppercase()).is_some()
+    };
+    match (before.next(), before.next()) {
+        (Some(last), Some(previous)) if last.kind == Kind::Number && previous.line < last.line => {
+            waits(previous)
+        }
+        (Some(last), _) => waits(last),
+        (None, _) => false,
+    }
+}
+
+/// Whether `line` starts with what can only follow an operand, not stand first: an operator,
+/// a comma or a closing bracket.
+fn starts_after_operand(line: &str) -> bool {
+    line.trim_start()
+        .starts_with(['+', '-', '*', '/', '^', ',', ')'])
 }
 
 fn lex(text: &str, repairs: &mut Vec<Repair>) -> Vec<Token> {
     let mut tokens: Vec<Token> = Vec::new();
     for (n, line) in lines(text).enumerate() {
         let line_no = n + 1;
-        let line = visible(line, line_no, repairs);
+        let line = plain(line, line_no, repairs);
         let line = line.as_str();
         if is_settings(line) {
             continue;
         }
-        // The text so far, less the keywords that float anywhere.
-        let last = tokens.iter().rev().find(|t| t.kind != Kind::Keyword);
-        let continues = last.is_some_and(|t| t.kind == Kind::Symbol && !operand_end(t));
-        let skipped = if is_prose(line, continues) {
+        let continues = continues_formula(&tokens);
+        let skipped = if is_page_mark(line) {
+            "page mark"
+        } else if is_prose(line, continues) {
             "prose line"
-        } else if is_page_number(line, last) {
+        } else if is_page_number(line, tokens.iter().rev().find(|t| t.kind != Kind::Keyword)) {
             "page number"
         } else {
             ""
@@ -193,21 +253,6 @@ fn lex(text: &str, repairs: &mut Vec<Repair>) -> Vec<Token> {
             let c = chars[i];
             if c.is_whitespace() {
                 spaced = true;
-                i += 1;
-                continue;
-            }
-            if let Some(op) = typeset_operator(c) {
-                repairs.push(Repair {
-                    line: line_no,
-                    what: format!("`{c}` (U+{:04X}) read as `{op}`", c as u32),
-                });
-                tokens.push(Token {
-                    kind: Kind::Symbol,
-                    text: op.to_string(),
-                    line: line_no,
-                    spaced,
-                });
-                spaced = false;
                 i += 1;
                 continue;
             }
@@ -342,6 +387,70 @@ fn split_glued_keywords(tokens: Vec<Token>, repairs: &mut Vec<Repair>) -> Vec<To
                 });
             }
             None => out.push(t),
+        }
+    }
+    out
+}
+
+/// `auxGAP = ...` is the keyword `aux` glued to `GAP = ...` when the case changes there and
+/// the text names `GAP` elsewhere but not `auxGAP`; where the text names `auxGAP` and not
+/// `GAP` it is a name, and so it is where it names neither and a keyword stands before it.
+/// Otherwise no rule can tell, and it is a problem for the user to settle rather than a guess.
+fn split_leading_keywords(
+    tokens: Vec<Token>,
+    repairs: &mut Vec<Repair>,
+    problems: &mut Vec<String>,
+) -> Vec<Token> {
+    let mut uses: HashMap<String, usize> = HashMap::new();
+    for t in tokens.iter().filter(|t| t.kind == Kind::Name) {
+        *uses.entry(t.text.to_ascii_uppercase()).or_default() += 1;
+    }
+    let mut out: Vec<Token> = Vec::new();
+    for (i, t) in tokens.iter().enumerate() {
+        let defines = t.kind == Kind::Name && tokens.get(i + 1).is_some_and(|n| n.text == "=");
+        let after_keyword = out.last().is_some_and(|p| p.kind == Kind::Keyword);
+        let keyword = KEYWORDS.iter().find(|k| {
+            let (head, rest) = t.text.split_at(k.len().min(t.text.len()));
+            let first = rest.chars().next().unwrap_or(' ');
+            head.eq_ignore_ascii_case(k)
+                && (head.chars().all(|c| c.is_ascii_lowercase()) && first.is_ascii_uppercase()
+                    || head.chars().all(|c| c.is_ascii_uppercase()) && first.is_ascii_lowercase())
+        });
+        let Some(keyword) = keyword.filter(|_| defines) else {
+            out.push(t.clone());
+            continue;
+        };
+        let (head, rest) = t.text.split_at(keyword.len());
+        let whole_elsewhere = uses[&t.text.to_ascii_uppercase()] > 1;
+        let rest_elsewhere = uses.contains_key(&rest.to_ascii_uppercase());
+        match (rest_elsewhere, whole_elsewhere) {
+            (true, false) => {
+                repairs.push(Repair {
+                    line: t.line,
+                    what: format!("split `{}` into the keyword `{head}` and `{rest}`", t.text),
+                });
+                out.push(Token {
+                    kind: Kind::Keyword,
+                    text: head.to_string(),
+                    ..t.clone()
+                });
+                out.push(Token {
+                    text: rest.to_string(),
+                    spaced: false,
+                    ..t.clone()
+                });
+            }
+            (false, true) => out.push(t.clone()),
+            // A keyword before it leaves a name of its own (`const initValue = 5`) where
+            // nothing tells otherwise.
+            (false, false) if after_keyword => out.push(t.clone()),
+            _ => {
+                problems.push(format!(
+                    "`{}` (line {}) may be the keyword `{head}` glued to `{rest}`, or a name of its own: write `{head} {rest}` or put a keyword before `{}`",
+                    t.text, t.line, t.text
+                ));
+                out.push(t.clone());
+            }
         }
     }
     out
@@ -518,10 +627,11 @@ fn is_numeric(rhs: &str) -> bool {
 pub fn fix(text: &str) -> Fixed {
     let mut repairs = Vec::new();
     let tokens = lex(text, &mut repairs);
+    let mut problems = Vec::new();
     let tokens = split_glued_keywords(tokens, &mut repairs);
+    let tokens = split_leading_keywords(tokens, &mut repairs, &mut problems);
     let tokens = split_exponent_names(tokens, &mut repairs);
     let tokens = join_operators(tokens, &mut repairs);
-    let mut problems = Vec::new();
     let found = equations(&tokens, &mut repairs, &mut problems);
     let mut by_name: HashMap<String, Vec<usize>> = HashMap::new();
     for (i, f) in found.iter().enumerate() {

@@ -269,6 +269,55 @@ fn a_wrapped_line_that_starts_with_and_continues_the_formula() {
 }
 
 #[test]
+fn a_wrapped_line_that_starts_with_a_typeset_operator_is_kept() {
+    // Read as prose before `−` became `-`, the term was lost: GAP = TARGET.
+    for op in ["\u{2212}", "\u{2013}"] {
+        let text = format!(
+            "aux TARGET = STEP(1, 2)\naux GAP = TARGET\n{op} perceived\naux perceived = 1\n"
+        );
+        assert!(rebuilt(&text).contains("aux GAP = TARGET-perceived\n"));
+    }
+    let text = "aux A = 2\naux B = 3\naux C = A\n\u{d7} lower_case\naux lower_case = 1\n";
+    assert!(rebuilt(text).contains("aux C = A*lower_case\n"));
+}
+
+#[test]
+fn a_centred_page_number_or_page_header_inside_an_expression_is_skipped() {
+    for mark in ["- 12 -", "\u{2013} 12 \u{2013}", "Page 3 of 12", "page 4"] {
+        let text = format!(
+            "init P = 10\nflow P = +dt*NET\naux NET = R*\n{mark}\nP*(1 - P/K)\nconst R = 0.4\nconst K = 1000\n"
+        );
+        assert!(rebuilt(&text).contains("aux NET = R*P*(1-P/K)\n"), "{mark}");
+    }
+}
+
+#[test]
+fn a_page_number_after_an_operator_is_refused_not_read_as_the_operand() {
+    // `17` then `hares*hares`: a lower-case line after it was taken for prose, and the page
+    // number became the operand.
+    let text = "init hares = 30\nflow hares = -dt*EATEN\naux EATEN = 0.02*\n17\nhares*hares\n";
+    let fixed = fix(text);
+    assert_eq!(fixed.problems.len(), 1, "{}", fixed.report());
+    assert!(fixed.problems[0].starts_with("`17` (line 4) and `hares` (line 5)"));
+}
+
+#[test]
+fn a_keyword_glued_to_the_front_of_a_name_is_split_where_the_text_tells() {
+    // SHIPPED is named elsewhere and flowSHIPPED is not: the keyword `flow`, glued on.
+    let text = "init SHIPPED = 0\ninit flowSHIPPED = +dt*RATE\naux RATE = 1\naux OUT = SHIPPED\n";
+    assert!(rebuilt(text).starts_with("init SHIPPED = 0\nflow SHIPPED = +dt*RATE\n"));
+    // Neither named elsewhere, no keyword before it: a question for the user.
+    let text = "aux TARGET = STEP(1, 2) auxGAP = TARGET - 1\n";
+    let fixed = fix(text);
+    assert_eq!(fixed.problems.len(), 1, "{}", fixed.report());
+    assert!(
+        fixed.problems[0].starts_with("`auxGAP` (line 1) may be the keyword `aux` glued to `GAP`")
+    );
+    // A keyword before it and nothing against it: a name of its own.
+    assert!(rebuilt("const initValue = 5\n").contains("const initValue = 5\n"));
+}
+
+#[test]
 fn text_before_the_first_equation_and_invisible_marks_are_passed_over() {
     for first in [
         "\u{feff}aux SPEED = 2*S",
