@@ -124,8 +124,7 @@ impl Balanced {
         } else {
             0
         };
-        // Twice, as 2^k alone would overflow for the smallest subnormals (k up to 614).
-        let scale = 2f64.powi(exponent / 2) * 2f64.powi(exponent - exponent / 2);
+        let scale = 2f64.powi(exponent);
         matrix *= scale;
         Ok(Balanced {
             matrix,
@@ -239,13 +238,15 @@ fn balance(mut a: DMatrix<f64>) -> (DMatrix<f64>, Vec<f64>) {
 }
 
 /// The eigenvector of `eigenvalue` of the Jacobian by inverse iteration on `A - (λ + ε)I`,
-/// where `A` is the Jacobian times `scale` (balanced: the eigenvectors are `D⁻¹` times the
-/// Jacobian's). ε is 1e-9·(1 + |λ|) in the Jacobian's own units: taken in `A`'s, where the
-/// largest entry is about 1, it could exceed the gap between the slow modes of a stiff model
-/// and give a mixture of their eigenvectors.
+/// where `A` is the Jacobian times `scale`, balanced (its eigenvectors are `D⁻¹` times the
+/// Jacobian's). ε is 1e-9·(|λ| + 1) in the Jacobian's own units, the 1 cut to the size of
+/// the matrix where that is smaller: an ε of 1e-9 taken in unit-scaled units mixed the slow
+/// modes of a stiff model, and an absolute 1e-9 swamped a model whose rates are all 1e-10;
+/// the part from the matrix keeps `A - λI` from being singular at a zero λ.
 fn eigenvector(a: &DMatrix<f64>, eigenvalue: Complex<f64>, scale: f64) -> DVector<Complex<f64>> {
     let n = a.nrows();
-    let shift = (eigenvalue + Complex::new(1e-9 * (1.0 + eigenvalue.norm()), 0.0)) * scale;
+    let mu = eigenvalue * scale;
+    let shift = mu + Complex::new(1e-9 * (mu.norm() + scale.min(a.amax())), 0.0);
     let shifted = a.map(|x| Complex::new(x, 0.0)) - DMatrix::<Complex<f64>>::identity(n, n) * shift;
     let lu = shifted.lu();
     let mut v = DVector::from_element(n, Complex::new(1.0, 0.0));
@@ -356,6 +357,34 @@ mod tests {
                     "mode {mode} level {level}: {got}"
                 );
             }
+        }
+    }
+
+    #[test]
+    fn a_model_whose_rates_are_all_tiny_keeps_its_eigenvectors() {
+        // X1' = s(-X1 + X2/2), X2' = -3s X2: mode -s is X1 alone, mode -3s is (1/4, -1) up
+        // to scale, whatever s.
+        for s in [1.0, 1e-10, 1e-100, 1e-300] {
+            let m = DMatrix::from_row_slice(2, 2, &[-s, 0.5 * s, 0.0, -3.0 * s]);
+            let found = modes(&m).unwrap();
+            let share = |mode: usize, level: usize| {
+                found[mode]
+                    .shares
+                    .iter()
+                    .find(|(i, _)| *i == level)
+                    .unwrap()
+                    .1
+            };
+            assert!(
+                (share(1, 0) - 1.0).abs() < 1e-9,
+                "{s}: {:?}",
+                found[1].shares
+            );
+            assert!(
+                (share(0, 1) - 16.0 / 17.0).abs() < 1e-9,
+                "{s}: {:?}",
+                found[0].shares
+            );
         }
     }
 
