@@ -102,11 +102,19 @@ pub fn nearest<'a>(
     known: impl IntoIterator<Item = &'a str>,
     count: usize,
 ) -> Vec<&'a str> {
+    // The distance takes time in the product of the lengths: a generated name of thousands of
+    // characters, once per error, took minutes, and no typo hint helps there.
+    const LONGEST: usize = 64;
+    if wanted.len() > LONGEST {
+        return Vec::new();
+    }
     let wanted = wanted.to_ascii_uppercase();
     // One edit in three characters; names of one or two characters match only by case.
     let limit = wanted.len() / 3;
     let mut close: Vec<(usize, &str)> = known
         .into_iter()
+        // Names whose lengths differ by more than the limit are more edits apart than it.
+        .filter(|k| k.len().abs_diff(wanted.len()) <= limit)
         .map(|k| (strsim::osa_distance(&wanted, &k.to_ascii_uppercase()), k))
         .filter(|(d, _)| *d <= limit)
         .collect();
@@ -117,6 +125,17 @@ pub fn nearest<'a>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_hint_is_a_name_within_a_typo_and_no_long_name_gets_one() {
+        assert_eq!(closest("PSII", ["PSI", "OMEGA"]), Some("PSI"));
+        assert_eq!(closest("PSII", ["OMEGA"]), None);
+        let long = "X".repeat(20_000);
+        let known = [long.clone() + "Y"];
+        let started = std::time::Instant::now();
+        assert_eq!(closest(&long, known.iter().map(String::as_str)), None);
+        assert!(started.elapsed().as_secs_f64() < 0.1);
+    }
 
     #[test]
     fn numbers_are_exact_and_short() {
