@@ -210,11 +210,11 @@ fn continues_formula(tokens: &[Token]) -> bool {
     }
 }
 
-/// Whether `line` starts with what can only follow an operand, not stand first: an operator,
-/// a comma or a closing bracket.
+/// Whether `line` starts with what can only follow an operand, not stand first: an operator
+/// (a comparison too), a comma or a closing bracket.
 fn starts_after_operand(line: &str) -> bool {
     line.trim_start()
-        .starts_with(['+', '-', '*', '/', '^', ',', ')'])
+        .starts_with(['+', '-', '*', '/', '^', '<', '>', ',', ')'])
 }
 
 fn lex(text: &str, repairs: &mut Vec<Repair>) -> Vec<Token> {
@@ -226,12 +226,14 @@ fn lex(text: &str, repairs: &mut Vec<Repair>) -> Vec<Token> {
         if is_settings(line) {
             continue;
         }
+        // A comment is no part of what the line is (`- dt*DRAIN // two words`).
+        let code = line.split("//").next().unwrap_or("");
         let continues = continues_formula(&tokens);
-        let skipped = if is_page_mark(line) {
+        let skipped = if is_page_mark(code) {
             "page mark"
-        } else if is_prose(line, continues) {
+        } else if is_prose(code, continues) {
             "prose line"
-        } else if is_page_number(line, tokens.iter().rev().find(|t| t.kind != Kind::Keyword)) {
+        } else if is_page_number(code, tokens.iter().rev().find(|t| t.kind != Kind::Keyword)) {
             "page number"
         } else {
             ""
@@ -245,8 +247,7 @@ fn lex(text: &str, repairs: &mut Vec<Repair>) -> Vec<Token> {
             }
             continue;
         }
-        let line = line.split("//").next().unwrap_or("");
-        let chars: Vec<char> = line.chars().collect();
+        let chars: Vec<char> = code.chars().collect();
         let mut i = 0;
         let mut spaced = true;
         while i < chars.len() {
@@ -392,10 +393,11 @@ fn split_glued_keywords(tokens: Vec<Token>, repairs: &mut Vec<Repair>) -> Vec<To
     out
 }
 
-/// `auxGAP = ...` is the keyword `aux` glued to `GAP = ...` when the case changes there and
-/// the text names `GAP` elsewhere but not `auxGAP`; where the text names `auxGAP` and not
-/// `GAP` it is a name, and so it is where it names neither and a keyword stands before it.
-/// Otherwise no rule can tell, and it is a problem for the user to settle rather than a guess.
+/// `auxGAP = ...` with no keyword before it is the keyword `aux` glued to `GAP = ...` when the
+/// case changes there and the text names `GAP` elsewhere but not `auxGAP`; where the text
+/// names `auxGAP` and not `GAP` it is a name, and so it is with a keyword before it unless
+/// the text names `GAP` and not `auxGAP`. Otherwise no rule can tell, and it is a problem for
+/// the user to settle rather than a guess.
 fn split_leading_keywords(
     tokens: Vec<Token>,
     repairs: &mut Vec<Repair>,
@@ -407,24 +409,27 @@ fn split_leading_keywords(
     }
     let mut out: Vec<Token> = Vec::new();
     for (i, t) in tokens.iter().enumerate() {
-        let defines = t.kind == Kind::Name && tokens.get(i + 1).is_some_and(|n| n.text == "=");
         let after_keyword = out.last().is_some_and(|p| p.kind == Kind::Keyword);
-        let keyword = KEYWORDS.iter().find(|k| {
+        let candidate = t.kind == Kind::Name && tokens.get(i + 1).is_some_and(|n| n.text == "=");
+        // Names are ASCII, so the keyword's length is a character boundary.
+        let keyword = KEYWORDS.iter().filter(|_| candidate).find(|k| {
             let (head, rest) = t.text.split_at(k.len().min(t.text.len()));
             let first = rest.chars().next().unwrap_or(' ');
             head.eq_ignore_ascii_case(k)
                 && (head.chars().all(|c| c.is_ascii_lowercase()) && first.is_ascii_uppercase()
                     || head.chars().all(|c| c.is_ascii_uppercase()) && first.is_ascii_lowercase())
         });
-        let Some(keyword) = keyword.filter(|_| defines) else {
+        let Some(keyword) = keyword else {
             out.push(t.clone());
             continue;
         };
         let (head, rest) = t.text.split_at(keyword.len());
         let whole_elsewhere = uses[&t.text.to_ascii_uppercase()] > 1;
         let rest_elsewhere = uses.contains_key(&rest.to_ascii_uppercase());
+        // A keyword before it speaks for a name of its own (`const initValue = 5`), which a
+        // keyword glued on would have left without one, unless the text says otherwise.
         match (rest_elsewhere, whole_elsewhere) {
-            (true, false) => {
+            (true, false) if !after_keyword => {
                 repairs.push(Repair {
                     line: t.line,
                     what: format!("split `{}` into the keyword `{head}` and `{rest}`", t.text),
@@ -441,9 +446,7 @@ fn split_leading_keywords(
                 });
             }
             (false, true) => out.push(t.clone()),
-            // A keyword before it leaves a name of its own (`const initValue = 5`) where
-            // nothing tells otherwise.
-            (false, false) if after_keyword => out.push(t.clone()),
+            (true, true) | (false, false) if after_keyword => out.push(t.clone()),
             _ => {
                 problems.push(format!(
                     "`{}` (line {}) may be the keyword `{head}` glued to `{rest}`, or a name of its own: write `{head} {rest}` or put a keyword before `{}`",
@@ -543,7 +546,13 @@ fn equations(
     let mut i = 0;
     while i < tokens.len() {
         let t = &tokens[i];
-        if t.kind == Kind::Keyword {
+        // `INIT` wrapped before its `(` is still the function, where an operand is due on its
+        // line; a keyword alone on its line floats (`P*` / `init` / `(1 - P/K)`).
+        let init_call = t.text.eq_ignore_ascii_case("init")
+            && tokens.get(i + 1).is_some_and(|n| n.text == "(")
+            && !found.is_empty()
+            && previous.is_some_and(|p| !operand_end(p) && p.line == t.line);
+        if t.kind == Kind::Keyword && !init_call {
             let inside = found.last().is_some_and(|f| !f.rhs.is_empty())
                 && previous.is_some_and(|p| !operand_end(p))
                 || tokens.get(i + 1).is_some_and(|n| n.text == "(");

@@ -304,8 +304,20 @@ fn a_page_number_after_an_operator_is_refused_not_read_as_the_operand() {
 #[test]
 fn a_keyword_glued_to_the_front_of_a_name_is_split_where_the_text_tells() {
     // SHIPPED is named elsewhere and flowSHIPPED is not: the keyword `flow`, glued on.
-    let text = "init SHIPPED = 0\ninit flowSHIPPED = +dt*RATE\naux RATE = 1\naux OUT = SHIPPED\n";
+    let text = "init SHIPPED = 0 flowSHIPPED = +dt*RATE\naux RATE = 1\naux OUT = SHIPPED\n";
     assert!(rebuilt(text).starts_with("init SHIPPED = 0\nflow SHIPPED = +dt*RATE\n"));
+    // With a keyword before it, it is a name of its own, as in a clean listing, unless the
+    // text names the rest and not the whole.
+    let text = "const initPop = 100\ninit Pop = initPop\nflow Pop = +dt*births\naux births = 0.1*Pop\naux flowRate = 2\naux Y = flowRate\n";
+    let listing = rebuilt(text);
+    assert!(
+        listing.contains("const initPop = 100\n") && listing.contains("const flowRate = 2\n"),
+        "{listing}"
+    );
+    let text = "init SHIPPED = 0\ninit flowSHIPPED = 4+dt*RATE\naux RATE = 1\n";
+    let fixed = fix(text);
+    assert_eq!(fixed.problems.len(), 1, "{}", fixed.report());
+    assert!(fixed.problems[0].starts_with("`flowSHIPPED` (line 2) may be the keyword `flow`"));
     // Neither named elsewhere, no keyword before it: a question for the user.
     let text = "aux TARGET = STEP(1, 2) auxGAP = TARGET - 1\n";
     let fixed = fix(text);
@@ -315,6 +327,40 @@ fn a_keyword_glued_to_the_front_of_a_name_is_split_where_the_text_tells() {
     );
     // A keyword before it and nothing against it: a name of its own.
     assert!(rebuilt("const initValue = 5\n").contains("const initValue = 5\n"));
+}
+
+#[test]
+fn comments_wrapped_inits_and_comparisons_do_not_make_prose() {
+    let text = "init Y = 10\nflow Y = +INFLOW*dt\n    - dt*DRAIN/TAU          // continuation lines are fine\nconst INFLOW = 1\nconst DRAIN = 3\nconst TAU = 2\n";
+    assert!(rebuilt(text).contains("flow Y = +INFLOW*dt-dt*DRAIN/TAU\n"));
+    let text =
+        "init STOCK = 1\nflow STOCK = +dt*0.5*STOCK\naux GROWTH = STOCK - INIT\n    (STOCK)\n";
+    assert!(rebuilt(text).contains("aux GROWTH = STOCK-INIT(STOCK)\n"));
+    for op in ["<", ">", "<>"] {
+        let text = format!(
+            "init level = 1\nflow level = +dt*growth\naux growth = 0.5\naux above = level\n{op} limit\nconst limit = 1.5\n"
+        );
+        assert!(
+            rebuilt(&text).contains(&format!("aux above = level {op} limit\n")),
+            "{op}"
+        );
+    }
+}
+
+#[test]
+fn characters_of_four_bytes_are_no_panic() {
+    for text in ["const K = 2 \u{1d465}\naux Y = K\n", "aux \u{1f600} = 1\n"] {
+        let fixed = fix(text);
+        assert!(!fixed.problems.is_empty() || !fixed.listing.is_empty());
+        let Err(failed) = Session::compile(Source::new("m.lst", text)) else {
+            panic!("a listing with `{text}` built");
+        };
+        assert!(
+            failed.render().contains("syntax error"),
+            "{}",
+            failed.render()
+        );
+    }
 }
 
 #[test]
