@@ -134,6 +134,14 @@ impl Repl {
     pub fn handle(&mut self, line: &str, progress: &mut dyn FnMut(u64, u64) -> bool) -> Reply {
         if let Some(half) = self.half.take() {
             let first = line.split_whitespace().next().unwrap_or("");
+            // A blank line (a script's spacing) leaves the level waiting.
+            if first.is_empty() {
+                self.half = Some(half);
+                return Reply {
+                    needs_more: true,
+                    ..Reply::default()
+                };
+            }
             if !["init", "flow"]
                 .iter()
                 .any(|k| k.eq_ignore_ascii_case(first))
