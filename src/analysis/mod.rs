@@ -263,9 +263,14 @@ fn eigenvector(a: &DMatrix<f64>, eigenvalue: Complex<f64>, scale: f64) -> DVecto
 
 #[cfg(test)]
 mod tests {
-    use super::{Balanced, modes};
+    use super::{Balanced, Mode, modes};
     use nalgebra::Complex;
     use nalgebra::DMatrix;
+
+    /// A level's share of a mode.
+    fn share(mode: &Mode, level: usize) -> f64 {
+        mode.shares.iter().find(|(i, _)| *i == level).unwrap().1
+    }
 
     fn eigenvalues(rows: usize, entries: &[f64]) -> Vec<Complex<f64>> {
         let m = DMatrix::from_row_slice(rows, rows, entries);
@@ -320,7 +325,7 @@ mod tests {
                 );
             }
             // The eigenvector (s, ∓i) up to scale: all of it is the first level's when s is huge.
-            let first = found[0].shares.iter().find(|(i, _)| *i == 0).unwrap().1;
+            let first = share(&found[0], 0);
             let expected = s * s / (s * s + 1.0);
             let expected = if expected.is_nan() { 1.0 } else { expected };
             assert!(
@@ -336,14 +341,7 @@ mod tests {
         // decays at 3. Mode -1 is FAST and SLOW alike; mode -3 is (-1/4, -1/4, 1).
         let m = DMatrix::from_row_slice(3, 3, &[-1e10, 1e10, 0.0, 0.0, -1.0, 0.5, 0.0, 0.0, -3.0]);
         let found = modes(&m).unwrap();
-        let share = |mode: usize, level: usize| {
-            found[mode]
-                .shares
-                .iter()
-                .find(|(i, _)| *i == level)
-                .unwrap()
-                .1
-        };
+        let share = |mode: usize, level: usize| share(&found[mode], level);
         assert!((found[1].eigenvalue.re + 3.0).abs() < 1e-9);
         assert!((found[2].eigenvalue.re + 1.0).abs() < 1e-9);
         for (mode, expected) in [
@@ -367,14 +365,7 @@ mod tests {
         for s in [1.0, 1e-10, 1e-100, 1e-300] {
             let m = DMatrix::from_row_slice(2, 2, &[-s, 0.5 * s, 0.0, -3.0 * s]);
             let found = modes(&m).unwrap();
-            let share = |mode: usize, level: usize| {
-                found[mode]
-                    .shares
-                    .iter()
-                    .find(|(i, _)| *i == level)
-                    .unwrap()
-                    .1
-            };
+            let share = |mode: usize, level: usize| share(&found[mode], level);
             assert!(
                 (share(1, 0) - 1.0).abs() < 1e-9,
                 "{s}: {:?}",

@@ -153,6 +153,13 @@ fn pasted_with(from: &str, to: &str) -> stockflow::lenient::Fixed {
     fix(&text.replacen(from, to, 1))
 }
 
+/// The one problem the reader finds in `text`: a question for the user, not a guess.
+fn only_problem(text: &str) -> String {
+    let fixed = fix(text);
+    assert_eq!(fixed.problems.len(), 1, "{}", fixed.report());
+    fixed.problems[0].clone()
+}
+
 /// The listing `text` is rebuilt into, which must need no fixing by hand.
 fn rebuilt(text: &str) -> String {
     let fixed = fix(text);
@@ -210,9 +217,7 @@ fn a_wrapped_term_over_lower_case_names_is_kept() {
 fn a_keyword_is_split_off_a_name_only_where_the_case_changes() {
     // `KINIT` is one name that the paste defines nowhere, not `K` and `init`.
     let text = "init STOCK = 10\nflow STOCK = -dt*DRAIN\naux DRAIN = STOCK/TAU + LEAK\naux LEAK = K*KINIT\nconst K = 0.1\nconst TAU = 5\n";
-    let fixed = fix(text);
-    assert_eq!(fixed.problems.len(), 1, "{}", fixed.report());
-    assert!(fixed.problems[0].starts_with("`KINIT` is used by LEAK"));
+    assert!(only_problem(text).starts_with("`KINIT` is used by LEAK"));
 }
 
 #[test]
@@ -296,9 +301,7 @@ fn a_page_number_after_an_operator_is_refused_not_read_as_the_operand() {
     // `17` then `hares*hares`: a lower-case line after it was taken for prose, and the page
     // number became the operand.
     let text = "init hares = 30\nflow hares = -dt*EATEN\naux EATEN = 0.02*\n17\nhares*hares\n";
-    let fixed = fix(text);
-    assert_eq!(fixed.problems.len(), 1, "{}", fixed.report());
-    assert!(fixed.problems[0].starts_with("`17` (line 4) and `hares` (line 5)"));
+    assert!(only_problem(text).starts_with("`17` (line 4) and `hares` (line 5)"));
 }
 
 #[test]
@@ -315,15 +318,11 @@ fn a_keyword_glued_to_the_front_of_a_name_is_split_where_the_text_tells() {
         "{listing}"
     );
     let text = "init SHIPPED = 0\ninit flowSHIPPED = 4+dt*RATE\naux RATE = 1\n";
-    let fixed = fix(text);
-    assert_eq!(fixed.problems.len(), 1, "{}", fixed.report());
-    assert!(fixed.problems[0].starts_with("`flowSHIPPED` (line 2) may be the keyword `flow`"));
+    assert!(only_problem(text).starts_with("`flowSHIPPED` (line 2) may be the keyword `flow`"));
     // Neither named elsewhere, no keyword before it: a question for the user.
     let text = "aux TARGET = STEP(1, 2) auxGAP = TARGET - 1\n";
-    let fixed = fix(text);
-    assert_eq!(fixed.problems.len(), 1, "{}", fixed.report());
     assert!(
-        fixed.problems[0].starts_with("`auxGAP` (line 1) may be the keyword `aux` glued to `GAP`")
+        only_problem(text).starts_with("`auxGAP` (line 1) may be the keyword `aux` glued to `GAP`")
     );
     // A keyword before it and nothing against it: a name of its own.
     assert!(rebuilt("const initValue = 5\n").contains("const initValue = 5\n"));
