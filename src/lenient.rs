@@ -63,7 +63,7 @@ fn is_keyword(word: &str) -> bool {
 }
 
 /// A line of prose (or markup) among the equations: no `=`, and words no formula has.
-/// `continues` says the text before it ends with an operator, so it is a formula's next line.
+/// `continues` says the text before it leaves a formula waiting (`continues_formula`).
 fn is_prose(line: &str, continues: bool) -> bool {
     let trimmed = line.trim();
     if trimmed.starts_with("```") {
