@@ -34,13 +34,9 @@ impl FigureArgs {
 /// A figure's path: its extension picks the format.
 pub(crate) fn figure_path(s: &str) -> Result<PathBuf, String> {
     let path = PathBuf::from(s);
-    let extension = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase);
-    match extension.as_deref() {
-        Some("svg" | "png") => Ok(path),
-        _ => Err(format!("`{s}` is not an .svg or a .png file")),
+    match stockflow::output::plot::format_of(&path) {
+        Some(_) => Ok(path),
+        None => Err(format!("`{s}` is not an .svg or a .png file")),
     }
 }
 

@@ -74,25 +74,38 @@ pub fn plot(curves: &Curves, path: &Path, options: &PlotOptions) -> Result<(), S
     }
     register_font();
     let size = (options.width, options.height);
-    let extension = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase);
-    match extension.as_deref() {
-        Some("svg") => draw(
+    match format_of(path) {
+        Some(Format::Svg) => draw(
             SVGBackend::new(path, size).into_drawing_area(),
             curves,
             options,
         ),
-        Some("png") => draw(
+        Some(Format::Png) => draw(
             BitMapBackend::new(path, size).into_drawing_area(),
             curves,
             options,
         ),
-        _ => Err(format!(
+        None => Err(format!(
             "{}: a plot is an .svg or a .png file",
             path.display()
         )),
+    }
+}
+
+/// The formats a figure is drawn in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    Svg,
+    Png,
+}
+
+/// The format a figure's path asks for, by its extension (any case).
+pub fn format_of(path: &Path) -> Option<Format> {
+    let extension = path.extension()?.to_str()?.to_ascii_lowercase();
+    match extension.as_str() {
+        "svg" => Some(Format::Svg),
+        "png" => Some(Format::Png),
+        _ => None,
     }
 }
 

@@ -78,8 +78,12 @@ impl Simulation<'_> {
         // Differences on both sides of a state where a rate is infinite (`1/(X - 1)` at
         // X = 1) exist, but there is nothing there to linearize: the run stops at it.
         let x = self.levels().to_vec();
-        let d = &mut differences;
-        self.rates_for(&x, &mut d.here, continuous, &mut d.saved)?;
+        self.rates_for(
+            &x,
+            &mut differences.here,
+            continuous,
+            &mut differences.saved,
+        )?;
         self.differentiate(continuous, &mut differences)?;
         Ok(differences.matrix)
     }
