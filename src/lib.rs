@@ -547,11 +547,16 @@ impl Session {
             RunError::Cancelled { time } => {
                 Failure::Other(format!("run cancelled at TIME = {time}"))
             }
-            RunError::StepTooSmall { time, var } => {
+            RunError::StepTooSmall { method, time, var } => {
                 let message = format!(
-                    "run stopped: rk45 cannot meet its tolerance at TIME = {time} even with its smallest step (1e-12 of the interval it is crossing, or 16 units in the last place of TIME, which cannot resolve less)"
+                    "run stopped: {} cannot meet its tolerance at TIME = {time} even with its smallest step (1e-12 of the interval it is crossing, or 16 units in the last place of TIME, which cannot resolve less)",
+                    method.name()
                 );
-                let advice = "loosen --rtol/--atol, use ros2 if the model is stiff, or check the model there";
+                let advice = if method.implicit() {
+                    "loosen --rtol/--atol, or check the model there"
+                } else {
+                    "loosen --rtol/--atol, use ros23 if the model is stiff, or check the model there"
+                };
                 match var.map(|v| &self.model.vars[v]) {
                     Some(level) => {
                         let span = level.flow_span();

@@ -21,9 +21,16 @@ fn amplification(method: Method, z: Complex<f64>) -> f64 {
                 + z2 * z2 * z / 120.0
                 + z2 * z2 * z2 / 600.0
         }
-        // With a = 1/(1 - γz): R = 1 + 2za + z²a²/2 - za²; |R| <= 1 on the whole left half-plane.
-        Method::Ros2 => {
-            let a = one / (one - z * (1.0 + std::f64::consts::FRAC_1_SQRT_2));
+        // With a = 1/(1 - γz): R = 1 + 2za + z²a²/2 - za²; |R| <= 1 on the whole left
+        // half-plane, and R vanishes at infinity for the two roots of 1 - 2/γ + 1/(2γ²):
+        // ROS2's γ = 1 + 1/√2 and ode23s's 1/(2 + √2) (its k2 - k1 solve is the same step).
+        Method::Ros2 | Method::Ros23 => {
+            let gamma = if method == Method::Ros2 {
+                1.0 + std::f64::consts::FRAC_1_SQRT_2
+            } else {
+                1.0 / (2.0 + std::f64::consts::SQRT_2)
+            };
+            let a = one / (one - z * gamma);
             one + z * a * 2.0 + z * z * a * a / 2.0 - z * a * a
         }
     };
@@ -188,18 +195,40 @@ mod tests {
     }
 
     #[test]
-    fn ros2_damps_every_decaying_mode() {
-        for z in [
-            Complex::new(-1e6, 0.0),
-            Complex::new(-1.0, 50.0),
-            Complex::new(-187.5, 29.0),
-        ] {
-            for h in [1e-3, 0.1, 10.0] {
-                assert!(amplification(Method::Ros2, z * h) <= 1.0, "{z} {h}");
+    fn the_rosenbrock_methods_damp_every_decaying_mode() {
+        for method in [Method::Ros2, Method::Ros23] {
+            for z in [
+                Complex::new(-1e6, 0.0),
+                Complex::new(-1.0, 50.0),
+                Complex::new(-187.5, 29.0),
+                Complex::new(-1e-9, 3.0),
+            ] {
+                for h in [1e-3, 0.1, 10.0] {
+                    assert!(amplification(method, z * h) <= 1.0, "{method:?} {z} {h}");
+                }
             }
+            // L-stable: the stiffest modes are damped to nothing.
+            let stiffest = amplification(method, Complex::new(-1e9, 0.0));
+            assert!(stiffest < 1e-6, "{method:?} {stiffest}");
         }
-        // L-stable: the stiffest modes are damped to nothing.
-        assert!(amplification(Method::Ros2, Complex::new(-1e9, 0.0)) < 1e-6);
+    }
+
+    #[test]
+    fn ros23s_amplification_is_its_step_on_a_linear_mode() {
+        // ode23s's step on y' = λy (J = λ, no TIME term), written out, against R(hλ).
+        let d = 1.0 / (2.0 + std::f64::consts::SQRT_2);
+        for (lambda, h) in [(-3.0, 0.5), (-250.0, 0.1), (0.7, 0.2), (-1e4, 1.0)] {
+            let w = 1.0 - h * d * lambda;
+            let k1 = lambda / w;
+            let f1 = lambda * (1.0 + h / 2.0 * k1);
+            let k2 = (f1 - k1) / w + k1;
+            let stepped = 1.0 + h * k2;
+            let r = amplification(Method::Ros23, Complex::new(h * lambda, 0.0));
+            assert!(
+                (stepped.abs() - r).abs() < 1e-12,
+                "{lambda} {h}: {stepped} vs {r}"
+            );
+        }
     }
 
     #[test]

@@ -102,7 +102,7 @@ pub(crate) struct SettingsArgs {
     /// Time step
     #[arg(long, allow_hyphen_values = true)]
     pub(crate) dt: Option<f64>,
-    /// euler, rk2 (Heun), rk4, rk45 (adaptive Dormand-Prince) or ros2 (implicit, for stiff models)
+    /// euler, rk2 (Heun), rk4, rk45 (adaptive Dormand-Prince), ros2 (implicit, for stiff models) or ros23 (implicit and adaptive)
     #[arg(long, value_parser = parse_method)]
     pub(crate) method: Option<Method>,
     /// Time between saved rows (a multiple of dt)
@@ -111,10 +111,10 @@ pub(crate) struct SettingsArgs {
     /// Seed for the noise functions (RANDOM, NORMAL) that give no seed of their own
     #[arg(long, value_parser = parse_seed)]
     pub(crate) seed: Option<u64>,
-    /// rk45's relative error tolerance per step (default 1e-6)
+    /// The adaptive methods' (rk45, ros23) relative error tolerance per step (default 1e-6)
     #[arg(long, allow_hyphen_values = true)]
     pub(crate) rtol: Option<f64>,
-    /// rk45's absolute error tolerance per step (default 1e-9)
+    /// The adaptive methods' (rk45, ros23) absolute error tolerance per step (default 1e-9)
     #[arg(long, allow_hyphen_values = true)]
     pub(crate) atol: Option<f64>,
     /// Override a const or a level's initial value: NAME=VALUE (repeatable)

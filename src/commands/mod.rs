@@ -7,6 +7,7 @@ use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 use stockflow::compare::{Series, Tolerance};
 use stockflow::diagnostic::closest;
+use stockflow::model::Method;
 use stockflow::output::plot::{Curves, PlotOptions};
 use stockflow::output::{AtomicFile, CsvSink, Sink, Table, same_file};
 use stockflow::sim::Stats;
@@ -609,7 +610,7 @@ pub(crate) fn report_stats(
 ) -> Outcome {
     let settings = session.settings(request).ok();
     if let Some(s) = &settings
-        && s.method.adaptive()
+        && s.method == Method::Rk45
     {
         let per_dt = stats.steps as f64 / (s.span() / s.dt).round().max(1.0);
         // Many steps alone may be a coarse grid over an oscillation; the model is stiff where
@@ -618,7 +619,7 @@ pub(crate) fn report_stats(
             && let Some(mode) = session.transient_mode(request, s.dt)
         {
             print_stderr(&format!(
-                "warning: {} took {} steps, {per_dt:.0} per dt: the model is stiff (its mode {} at TIME = {} dies out in a small part of a dt, and rk45's stability holds its steps down to it); the implicit `--method ros2` may be much faster, but it has no error control: confirm its run at half the dt (see `stockflow linearize`)\n",
+                "warning: {} took {} steps, {per_dt:.0} per dt: the model is stiff (its mode {} at TIME = {} dies out in a small part of a dt, and rk45's stability holds its steps down to it); the implicit `--method ros23`, with error control too, may be much faster (see `stockflow linearize`)\n",
                 s.method.name(),
                 stats.steps,
                 stockflow::output::analysis::eigenvalue(mode),

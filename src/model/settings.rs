@@ -15,12 +15,15 @@ pub enum Method {
     /// Dormand-Prince 5(4) with error control: adaptive steps between the dt grid points.
     Rk45,
     /// A two-stage Rosenbrock method (ROS2): linearly implicit, L-stable, order 2, for stiff
-    /// models.
+    /// models, at the fixed step dt.
     Ros2,
+    /// The Rosenbrock 2(3) triple of MATLAB's ode23s with error control: linearly implicit,
+    /// L-stable, order 2, adaptive steps between the dt grid points as rk45's.
+    Ros23,
 }
 
 impl Method {
-    pub const NAMES: [&'static str; 5] = ["euler", "rk2", "rk4", "rk45", "ros2"];
+    pub const NAMES: [&'static str; 6] = ["euler", "rk2", "rk4", "rk45", "ros2", "ros23"];
 
     pub fn parse(word: &str) -> Option<Method> {
         match word.to_ascii_lowercase().as_str() {
@@ -28,6 +31,7 @@ impl Method {
             "rk2" | "heun" => Some(Method::Rk2),
             "rk4" => Some(Method::Rk4),
             "ros2" | "rosenbrock" => Some(Method::Ros2),
+            "ros23" | "ode23s" => Some(Method::Ros23),
             "rk45" | "dopri" => Some(Method::Rk45),
             _ => None,
         }
@@ -36,12 +40,17 @@ impl Method {
     /// Whether the method picks its own steps (dt is then only the grid of outputs and of
     /// once-per-step functions).
     pub fn adaptive(self) -> bool {
-        self == Method::Rk45
+        matches!(self, Method::Rk45 | Method::Ros23)
     }
 
     /// Whether every decaying linear mode stays stable at any step.
     pub fn a_stable(self) -> bool {
-        self == Method::Ros2
+        self.implicit()
+    }
+
+    /// Whether each step solves with the Jacobian of the rates (a dense matrix of the levels).
+    pub fn implicit(self) -> bool {
+        matches!(self, Method::Ros2 | Method::Ros23)
     }
 
     pub fn name(self) -> &'static str {
@@ -50,6 +59,7 @@ impl Method {
             Method::Rk2 => "rk2",
             Method::Rk4 => "rk4",
             Method::Ros2 => "ros2",
+            Method::Ros23 => "ros23",
             Method::Rk45 => "rk45",
         }
     }

@@ -154,14 +154,18 @@ fn verdict(report: &StabilityReport) -> String {
         );
     }
     if report.method.adaptive() {
-        if let Some((largest, mode)) = report.limit {
-            let _ = writeln!(
+        let _ = match report.limit {
+            Some((largest, mode)) => writeln!(
                 out,
                 "{method} chooses its steps by error control; stability keeps them below {} (the mode {}).",
                 limit(largest),
                 eigenvalue(mode)
-            );
-        }
+            ),
+            None => writeln!(
+                out,
+                "{method} chooses its steps by error control; no decaying mode limits them."
+            ),
+        };
         return out;
     }
     match report.limit {

@@ -1,9 +1,54 @@
-//! RK45: Dormand-Prince 5(4) with error control, stepping adaptively between the dt grid
-//! points (where outputs are saved, once-per-step functions update and STEP changes) and
-//! never across the times where a RAMP bends.
+//! The adaptive methods, RK45 (Dormand-Prince 5(4)) and ros23 (`implicit`), stepping with
+//! error control between the dt grid points (where outputs are saved, once-per-step
+//! functions update and STEP changes) and never across the times where a RAMP bends.
 
 use super::run::{Ops, Phase, RunError, Simulation};
 use super::settings::RunSettings;
+use crate::model::Method;
+
+/// A step tried: the error norm (accepted at most 1), or why it failed where a smaller
+/// step may not (a stage that was not finite, a singular matrix); the outer error ends the
+/// run.
+pub(super) type Trial = Result<Result<f64, RunError>, RunError>;
+
+/// A stage's outcome within a trial: a value that was not finite rejects the step.
+pub(super) fn trial(stage: Result<(), RunError>) -> Result<Result<(), RunError>, RunError> {
+    match stage {
+        Ok(()) => Ok(Ok(())),
+        Err(bad @ RunError::NotFinite { .. }) => Ok(Err(bad)),
+        Err(other) => Err(other),
+    }
+}
+
+/// The root mean square of each level's error `estimate(i)` over its scale,
+/// atol + rtol·max(|old|, |new|), noting the level whose error is largest.
+pub(super) fn error_norm(
+    control: &mut Control,
+    old: &[f64],
+    new: &[f64],
+    estimate: impl Fn(usize) -> f64,
+) -> f64 {
+    let (mut sum, mut largest) = (0.0, 0.0);
+    for (i, (old, new)) in old.iter().zip(new).enumerate() {
+        let scale = control.atol + control.rtol * old.abs().max(new.abs());
+        let term = (estimate(i) / scale).powi(2);
+        if term > largest {
+            (largest, control.worst) = (term, i);
+        }
+        sum += term;
+    }
+    (sum / old.len().max(1) as f64).sqrt()
+}
+
+/// Where an adaptive method's last stage keeps the rates at the step's end (the next
+/// step's first), and the order of its error estimate's leading term, which sets how the
+/// step grows and shrinks.
+fn embedded(method: Method) -> (usize, f64) {
+    match method {
+        Method::Ros23 => (4, 3.0),
+        _ => (6, 5.0),
+    }
+}
 
 /// The adaptive method's tolerances, its current step and what it has done.
 #[derive(Debug, Clone, Copy)]
@@ -99,8 +144,12 @@ impl Simulation<'_> {
     fn integrate_to(&mut self, from: f64, to: f64) -> Result<f64, RunError> {
         let mut at = from;
         let span = to - from;
+        let (last_stage, order) = embedded(self.method);
         // The last stage that was not finite: reported if the step cannot shrink past it.
         let mut blocked: Option<RunError> = None;
+        // Whether the state has moved since ros23 last linearized (a rejected step keeps
+        // the Jacobian of its start).
+        let mut fresh = true;
         while at < to {
             let remaining = to - at;
             let h = self.control.step.min(remaining);
@@ -109,20 +158,31 @@ impl Simulation<'_> {
             let smallest = (1e-12 * span).max(RESOLVED_ULPS * ulp(at));
             if !last && h < smallest {
                 let var = self.program.rates.get(self.control.worst).map(|r| r.1);
-                return Err(blocked.unwrap_or(RunError::StepTooSmall { time: at, var }));
+                return Err(blocked.unwrap_or(RunError::StepTooSmall {
+                    method: self.method,
+                    time: at,
+                    var,
+                }));
             }
-            match self.try_step(at, if last { remaining } else { h })? {
+            let h = if last { remaining } else { h };
+            let outcome = match self.method {
+                Method::Ros23 => self.rosenbrock23(at, h, fresh)?,
+                _ => self.dormand_prince(at, h)?,
+            };
+            fresh = false;
+            match outcome {
                 Ok(error) if error <= 1.0 => {
                     self.control.accepted += 1;
                     at = if last { to } else { at + h };
-                    // First same as last: the rates at the new point are stage 7's.
-                    self.stages.k.swap(0, 6);
-                    self.control.step = grown(h, error);
+                    // First same as last: the rates at the new point are the last stage's.
+                    self.stages.k.swap(0, last_stage);
+                    self.control.step = grown(h, error, order);
+                    fresh = true;
                 }
                 outcome => {
                     self.control.rejected += 1;
                     let shrunk = match outcome {
-                        Ok(error) => shrunk(h, error),
+                        Ok(error) => shrunk(h, error, order),
                         Err(bad) => {
                             blocked = Some(bad);
                             h * SHRINK
@@ -136,9 +196,8 @@ impl Simulation<'_> {
         Ok(to)
     }
 
-    /// One Dormand-Prince step of `h` from `at`: the error norm, or the error of a stage that
-    /// was not finite (the step may be too large). The levels then hold the new values.
-    fn try_step(&mut self, at: f64, h: f64) -> Result<Result<f64, RunError>, RunError> {
+    /// One Dormand-Prince step of `h` from `at`. The levels then hold the new values.
+    fn dormand_prince(&mut self, at: f64, h: f64) -> Trial {
         let first = self.program.first_level;
         let count = self.program.level_count;
         self.stages
@@ -149,29 +208,24 @@ impl Simulation<'_> {
             for (j, a) in A[stage].iter().enumerate() {
                 weights[j] = (j, a * h);
             }
-            match self.stage_at(at + C[stage] * h, &weights[..stage], stage) {
-                Ok(()) => {}
-                Err(bad @ RunError::NotFinite { .. }) => return Ok(Err(bad)),
-                Err(other) => return Err(other),
+            if let Err(bad) = trial(self.stage_at(at + C[stage] * h, &weights[..stage], stage))? {
+                return Ok(Err(bad));
             }
         }
         // The levels now hold the fifth-order solution (stage 7's point).
-        let (mut sum, mut largest) = (0.0, 0.0);
-        for i in 0..count {
-            let estimate: f64 = (0..7).map(|j| E[j] * self.stages.k[j][i]).sum::<f64>() * h;
-            let (old, new) = (self.stages.start[i], self.values[first + i]);
-            let scale = self.control.atol + self.control.rtol * old.abs().max(new.abs());
-            let term = (estimate / scale).powi(2);
-            if term > largest {
-                (largest, self.control.worst) = (term, i);
-            }
-            sum += term;
-        }
-        Ok(Ok((sum / count.max(1) as f64).sqrt()))
+        let k = &self.stages.k;
+        let estimate = |i: usize| (0..7).map(|j| E[j] * k[j][i]).sum::<f64>() * h;
+        let new = &self.values[first..first + count];
+        Ok(Ok(error_norm(
+            &mut self.control,
+            &self.stages.start,
+            new,
+            estimate,
+        )))
     }
 
     /// Levels at `start + Σ w·k`, TIME at `time`, auxiliaries and rates into `k[into]`.
-    fn stage_at(
+    pub(super) fn stage_at(
         &mut self,
         time: f64,
         weights: &[(usize, f64)],
@@ -205,15 +259,16 @@ fn ulp(t: f64) -> f64 {
     (t.abs().next_up() - t.abs()).max(f64::MIN_POSITIVE)
 }
 
-fn grown(h: f64, error: f64) -> f64 {
+/// The next step after one of `h` with `error`, whose leading term is of `order` in h.
+fn grown(h: f64, error: f64, order: f64) -> f64 {
     let factor = if error == 0.0 {
         GROW
     } else {
-        SAFETY * error.powf(-0.2)
+        SAFETY * error.powf(-1.0 / order)
     };
     h * factor.clamp(SHRINK, GROW)
 }
 
-fn shrunk(h: f64, error: f64) -> f64 {
-    h * (SAFETY * error.powf(-0.2)).clamp(SHRINK, 1.0)
+fn shrunk(h: f64, error: f64, order: f64) -> f64 {
+    h * (SAFETY * error.powf(-1.0 / order)).clamp(SHRINK, 1.0)
 }

@@ -69,7 +69,7 @@ impl Simulation<'_> {
                 self.combine(&weights, levels.clone());
             }
             Method::Ros2 => self.rosenbrock(n)?,
-            Method::Rk45 => self.adaptive(n)?,
+            Method::Rk45 | Method::Ros23 => self.adaptive(n)?,
         }
         self.check_levels(levels, n + 1)
     }

@@ -32,6 +32,7 @@ pub enum RunError {
     },
     /// The adaptive method could not meet its tolerance with any reasonable step.
     StepTooSmall {
+        method: Method,
         time: f64,
         /// The level whose error was largest in the last step tried.
         var: Option<VarId>,
@@ -275,7 +276,7 @@ impl Block {
     }
 }
 
-/// The most levels ros2 takes: its matrix is n² doubles and its factoring n³/3 operations a
+/// The most levels the implicit methods take: their matrix is n² doubles and its factoring n³/3 operations a
 /// step (2,000 levels: 32 MB, about a second a step).
 pub const MAX_IMPLICIT_LEVELS: usize = 2_000;
 
@@ -309,9 +310,11 @@ impl<'p> Simulation<'p> {
     ) -> Result<Self, String> {
         let grid = settings.grid().map_err(|e| e.message)?;
         let levels = lowered.layout.level_count;
-        if settings.method == Method::Ros2 && levels > MAX_IMPLICIT_LEVELS {
+        let method = settings.method;
+        if method.implicit() && levels > MAX_IMPLICIT_LEVELS {
             return Err(format!(
-                "ros2 solves with a dense matrix of the levels at every step, so it is limited to {MAX_IMPLICIT_LEVELS} levels; this model has {levels}, the hidden levels of its delays and smoothing included (an explicit method has no limit)"
+                "{} solves with a dense matrix of the levels at every step, so it is limited to {MAX_IMPLICIT_LEVELS} levels; this model has {levels}, the hidden levels of its delays and smoothing included (an explicit method has no limit)",
+                method.name()
             ));
         }
         let program = Program::new(lowered);
@@ -321,13 +324,13 @@ impl<'p> Simulation<'p> {
             values: program.initial.clone(),
             program,
             grid,
-            method: settings.method,
+            method,
             history: vec![0.0; lowered.history_len],
             seed: settings.seed,
             evaluations: 0,
             control: Control::new(settings, grid.dt),
             stages: Stages::new(levels),
-            implicit: (settings.method == Method::Ros2).then(|| Workspace::new(levels, slots)),
+            implicit: method.implicit().then(|| Workspace::new(levels, slots)),
             row: vec![0.0; outputs.len()],
             outputs,
             columns,

@@ -51,7 +51,7 @@ impl Sink for Checksum {
 fn the_step_loop_does_not_allocate() {
     let listing = std::fs::read_to_string(root().join("models/ship_autopilot.lst")).unwrap();
     let session = session(&listing);
-    for method in ["euler", "rk2", "rk4", "rk45", "ros2"] {
+    for method in ["euler", "rk2", "rk4", "rk45", "ros2", "ros23"] {
         let settings = RunSettings {
             method: stockflow::model::Method::parse(method).unwrap(),
             ..session.settings(&Default::default()).unwrap()

@@ -259,27 +259,108 @@ fn rk45_meets_its_tolerance_on_logistic_growth() {
 }
 
 #[test]
-fn rk45_takes_a_step_at_its_grid_point_and_stops_where_a_ramp_bends() {
-    // With dt = 1, STEP(1, 2.5) lies on the end of step 2's window, so it belongs to step 3
-    // and holds from TIME = 3 on; RAMP(1, 3) bends at 3. X' = STEP + RAMP gives
-    // X(4) = 1 + 1/2 and X(5) = 2 + (5-3)^2/2 = 4.
-    let text = "settings stop = 5, dt = 1, method = rk45\ninit X = 0\nflow X = +dt*(STEP(1, 2.5) + RAMP(1, 3))";
-    let x = column(&run(text), "X");
-    assert_eq!(x[3], 0.0, "{x:?}");
-    assert!(
-        (x[4] - 1.5).abs() < 1e-9 && (x[5] - 4.0).abs() < 1e-9,
-        "{x:?}"
-    );
+fn ros23_meets_its_tolerance_on_logistic_growth_as_a_second_order_method_does() {
+    // The tolerance bounds each step's error (of order h³), so a second-order method takes
+    // steps of about rtol^(1/3), and their errors add up to about rtol^(2/3) over a run:
+    // the largest relative error is measured at 0.41, 0.42 and 0.43 times that for rtol =
+    // 1e-4, 1e-6 and 1e-8 (9, 42 and 200 times rtol). rk45 stays within 50 times rtol.
+    let (r, k, x0) = (1.5_f64, 10.0_f64, 0.5_f64);
+    let mut errors = Vec::new();
+    for rtol in [1e-4_f64, 1e-6, 1e-8] {
+        let text = format!(
+            "settings stop = 4, dt = 1, method = ros23, rtol = {rtol}, atol = 1e-14\ninit X = {x0}\nflow X = +dt*{r}*X*(1 - X/{k})"
+        );
+        let table = run(&text);
+        let mut largest = 0.0_f64;
+        for (t, x) in table.times.iter().zip(column(&table, "X")) {
+            let exact = k / (1.0 + (k / x0 - 1.0) * (-r * t).exp());
+            largest = largest.max((x - exact).abs() / exact);
+        }
+        assert!(
+            largest <= rtol.powf(2.0 / 3.0),
+            "rtol {rtol}: error {largest}"
+        );
+        errors.push(largest);
+    }
+    // 100 times tighter gives an error about 20 times smaller.
+    for pair in errors.windows(2) {
+        assert!(pair[1] < pair[0] / 10.0, "{errors:?}");
+    }
 }
 
 #[test]
-fn rk45_keeps_the_meaning_of_pulse() {
-    let text =
-        "settings stop = 6, dt = 0.5, method = rk45\ninit L = 0\nflow L = +dt*PULSE(5, 1, 2)";
-    let l = column(&run(text), "L");
-    // Events at 1, 3, 5: after each, the level is 5 higher.
-    assert!(
-        (l[3] - 5.0).abs() < 1e-9 && (l[7] - 10.0).abs() < 1e-9 && (l[11] - 15.0).abs() < 1e-9,
-        "{l:?}"
-    );
+fn ros23_solves_robertsons_stiff_kinetics() {
+    // Robertson's reactions (Hairer and Wanner, Solving ODEs II, section IV.10), whose
+    // reference solution at t = 40 is y = (0.7158270687, 9.185534764e-6, 0.2841637457).
+    // rk45 needs about 35,000 steps for them; ros2 at dt = 0.1 makes Y2 negative.
+    let text = "
+settings stop = 40, dt = 1, method = ros23, save_every = 40
+init Y1 = 1
+flow Y1 = +dt*(-0.04*Y1 + 1e4*Y2*Y3)
+init Y2 = 0
+flow Y2 = +dt*(0.04*Y1 - 1e4*Y2*Y3 - 3e7*Y2*Y2)
+init Y3 = 0
+flow Y3 = +dt*(3e7*Y2*Y2)
+";
+    let mut table = stockflow::output::Table::default();
+    let stats = session(text).run(&Default::default(), &mut table).unwrap();
+    for (name, exact) in [
+        ("Y1", 0.7158270687),
+        ("Y2", 9.185534764e-6),
+        ("Y3", 0.2841637457),
+    ] {
+        let y = column(&table, name)[1];
+        // Y2 is about 1e-5, where the default absolute tolerance (1e-9) rules.
+        assert!(close(y, exact, 1e-6, 1e-9), "{name}: {y} vs {exact}");
+    }
+    assert!(stats.steps < 1000, "{stats:?}");
+}
+
+#[test]
+fn ros23_follows_a_stiff_model_driven_by_time() {
+    // X' = -1e6 (X - COS(TIME)): the solution after the first instant is COS(t) + 1e-6 SIN(t),
+    // which ros23 follows to its tolerance at steps a million times its stiff mode's time.
+    for rtol in [1e-4, 1e-6] {
+        let text = format!(
+            "settings stop = 10, dt = 1, method = ros23, rtol = {rtol}, atol = 1e-12\ninit X = 1\nflow X = +dt*(-1e6*(X - COS(TIME)))"
+        );
+        let table = run(&text);
+        for (&t, x) in table.times.iter().zip(column(&table, "X")).skip(1) {
+            let exact = t.cos() + 1e-6 * t.sin();
+            assert!(
+                (x - exact).abs() <= 10.0 * rtol,
+                "rtol {rtol}, t = {t}: {x} vs {exact}"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_adaptive_methods_take_a_step_at_its_grid_point_and_stop_where_a_ramp_bends() {
+    // With dt = 1, STEP(1, 2.5) lies on the end of step 2's window, so it belongs to step 3
+    // and holds from TIME = 3 on; RAMP(1, 3) bends at 3. X' = STEP + RAMP gives
+    // X(4) = 1 + 1/2 and X(5) = 2 + (5-3)^2/2 = 4.
+    for method in [Method::Rk45, Method::Ros23] {
+        let text =
+            "settings stop = 5, dt = 1\ninit X = 0\nflow X = +dt*(STEP(1, 2.5) + RAMP(1, 3))";
+        let x = column(&run_with(text, &with_method(method)), "X");
+        assert_eq!(x[3], 0.0, "{method:?}: {x:?}");
+        assert!(
+            (x[4] - 1.5).abs() < 1e-9 && (x[5] - 4.0).abs() < 1e-9,
+            "{method:?}: {x:?}"
+        );
+    }
+}
+
+#[test]
+fn the_adaptive_methods_keep_the_meaning_of_pulse() {
+    for method in [Method::Rk45, Method::Ros23] {
+        let text = "settings stop = 6, dt = 0.5\ninit L = 0\nflow L = +dt*PULSE(5, 1, 2)";
+        let l = column(&run_with(text, &with_method(method)), "L");
+        // Events at 1, 3, 5: after each, the level is 5 higher.
+        assert!(
+            (l[3] - 5.0).abs() < 1e-9 && (l[7] - 10.0).abs() < 1e-9 && (l[11] - 15.0).abs() < 1e-9,
+            "{method:?}: {l:?}"
+        );
+    }
 }

@@ -245,6 +245,7 @@ fn every_method_puts_a_step_on_a_window_end_on_the_later_step() {
             Method::Rk4,
             Method::Rk45,
             Method::Ros2,
+            Method::Ros23,
         ] {
             let x = level(dt, t0, method);
             assert_eq!(x[before], 1.0, "{method:?}, {t0}: X at step {before}");
@@ -278,7 +279,13 @@ fn every_method_integrates_a_step_as_euler_does() {
     for t0 in times {
         for (dt, height) in [(0.01, 1.0), (0.1, 1e9)] {
             let euler = last(dt, height, t0, Method::Euler);
-            for method in [Method::Rk2, Method::Rk4, Method::Rk45, Method::Ros2] {
+            for method in [
+                Method::Rk2,
+                Method::Rk4,
+                Method::Rk45,
+                Method::Ros2,
+                Method::Ros23,
+            ] {
                 let x = last(dt, height, t0, method);
                 assert!(
                     close(x, euler, 1e-12, 0.0),

@@ -226,6 +226,9 @@ fn rk45_warns_of_a_model_whose_steps_look_held_down_by_stiffness() {
         "{}",
         stderr(&out)
     );
+    // ros23 copes with stiffness: its many steps are its tolerance's.
+    let out = stockflow(&["run", &model, "--method", "ros23", "--rtol", "1e-10"]);
+    assert_eq!(stderr(&out), "");
     let out = stockflow(&["run", SHIP, "--method", "rk45"]);
     assert_eq!(stderr(&out), "");
     // Many steps a dt over an oscillation on a coarse grid are accuracy's, not stiffness.

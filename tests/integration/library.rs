@@ -388,8 +388,8 @@ fn a_pipeline_longer_than_the_run_costs_only_the_run() {
 }
 
 #[test]
-fn ros2_and_rk45_run_models_without_levels() {
-    for method in [Method::Ros2, Method::Rk45] {
+fn the_implicit_and_adaptive_methods_run_models_without_levels() {
+    for method in [Method::Ros2, Method::Rk45, Method::Ros23] {
         let table = run_with(
             "settings stop = 2, dt = 0.5\naux A = TIME*2",
             &with_method(method),
@@ -399,17 +399,19 @@ fn ros2_and_rk45_run_models_without_levels() {
 }
 
 #[test]
-fn ros2_refuses_a_model_whose_matrix_would_not_fit_a_step() {
+fn the_implicit_methods_refuse_a_model_whose_matrix_would_not_fit_a_step() {
     let levels = stockflow::sim::MAX_IMPLICIT_LEVELS + 1;
     let text: String = (0..levels)
         .map(|i| format!("init L{i} = 1\nflow L{i} = -dt*L{i}\n"))
         .collect();
-    let failed = session(&format!("settings stop = 1, dt = 1\n{text}"))
-        .table(&with_method(Method::Ros2))
-        .unwrap_err();
-    let message = format!("{failed:?}");
-    assert!(
-        message.contains("limited to 2000 levels; this model has 2001"),
-        "{message}"
-    );
+    let session = session(&format!("settings stop = 1, dt = 1\n{text}"));
+    for method in [Method::Ros2, Method::Ros23] {
+        let failed = session.table(&with_method(method)).unwrap_err();
+        let message = format!("{failed:?}");
+        let expected = format!(
+            "{} solves with a dense matrix of the levels at every step, so it is limited to 2000 levels; this model has 2001",
+            method.name()
+        );
+        assert!(message.contains(&expected), "{message}");
+    }
 }
