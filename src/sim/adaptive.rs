@@ -61,6 +61,13 @@ pub struct Control {
     pub rejected: u64,
     /// The level with the largest error in the last step tried, named if steps run out.
     worst: usize,
+    /// Hairer's test for stiffness in DOPRI5: accepted steps in a row, but for at most 5,
+    /// whose step times the rates' local Lipschitz constant was beyond the method's
+    /// stability (3.25), and the steps since the last such one.
+    stiff_steps: u32,
+    steps_since_stiff: u32,
+    /// Where that test first found the model stiff: 15 such steps with no 6 others between.
+    pub stiff_from: Option<f64>,
 }
 
 impl Control {
@@ -72,6 +79,9 @@ impl Control {
             accepted: 0,
             worst: 0,
             rejected: 0,
+            stiff_steps: 0,
+            steps_since_stiff: 0,
+            stiff_from: None,
         }
     }
 }
@@ -115,6 +125,14 @@ const E: [f64; 7] = [
     22.0 / 525.0,
     -1.0 / 40.0,
 ];
+
+/// DOPRI5's stability interval on the negative real axis is about [-3.3, 0]: a step whose
+/// h·λ̃ (λ̃ the rates' local Lipschitz constant) lies beyond is held down by stability.
+const STABILITY_BOUND: f64 = 3.25;
+/// Steps held down so in a row, with at most 5 others between, that make a model stiff
+/// (Hairer, Nørsett and Wanner, Solving ODEs I, section II.10, and their dopri5 code).
+const STIFF_STEPS: u32 = 15;
+const STIFF_STEPS_RESET: u32 = 6;
 
 /// Steps shrink at most 5-fold and grow at most 5-fold at a time.
 const SHRINK: f64 = 0.2;
@@ -173,6 +191,9 @@ impl Simulation<'_> {
             match outcome {
                 Ok(error) if error <= 1.0 => {
                     self.control.accepted += 1;
+                    if self.method == Method::Rk45 {
+                        self.note_stiffness(at, h);
+                    }
                     at = if last { to } else { at + h };
                     // First same as last: the rates at the new point are the last stage's.
                     self.stages.k.swap(0, last_stage);
@@ -222,6 +243,34 @@ impl Simulation<'_> {
             new,
             estimate,
         )))
+    }
+
+    /// Hairer's test after an accepted Dormand-Prince step of `h` from `at`: stages 6 and 7
+    /// both lie at `at + h`, so |f7 - f6| / |y7 - y6| estimates the rates' Lipschitz constant
+    /// along the step, with y7 - y6 = h Σ (a7j - a6j) kj.
+    fn note_stiffness(&mut self, at: f64, h: f64) {
+        let k = &self.stages.k;
+        let (mut rates, mut states) = (0.0, 0.0);
+        for (i, (f7, f6)) in k[6].iter().zip(&k[5]).enumerate() {
+            rates += (f7 - f6).powi(2);
+            let apart: f64 = (0..6)
+                .map(|j| (A[6][j] - A[5].get(j).copied().unwrap_or(0.0)) * k[j][i])
+                .sum();
+            states += (h * apart).powi(2);
+        }
+        let control = &mut self.control;
+        if states > 0.0 && h * (rates / states).sqrt() > STABILITY_BOUND {
+            control.steps_since_stiff = 0;
+            control.stiff_steps += 1;
+            if control.stiff_steps == STIFF_STEPS {
+                control.stiff_from.get_or_insert(at + h);
+            }
+        } else {
+            control.steps_since_stiff += 1;
+            if control.steps_since_stiff == STIFF_STEPS_RESET {
+                control.stiff_steps = 0;
+            }
+        }
     }
 
     /// Levels at `start + Σ w·k`, TIME at `time`, auxiliaries and rates into `k[into]`.

@@ -44,13 +44,15 @@ pub enum RunError {
 }
 
 /// The work a run took, for `--stats`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Stats {
     pub steps: u64,
     /// Steps an adaptive method threw away (none for the fixed-step methods).
     pub rejected: u64,
     /// Evaluations of the rates (each integrator stage, each Jacobian column pair).
     pub evaluations: u64,
+    /// Where rk45 found its steps held down by stability (`adaptive::Control`).
+    pub stiff_from: Option<f64>,
 }
 
 /// Which value of a variable went bad.
@@ -423,6 +425,7 @@ impl<'p> Simulation<'p> {
             },
             rejected: self.control.rejected,
             evaluations: self.evaluations,
+            stiff_from: self.control.stiff_from,
         }
     }
 

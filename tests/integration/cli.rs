@@ -226,6 +226,15 @@ fn rk45_warns_of_a_model_whose_steps_look_held_down_by_stiffness() {
         "{}",
         stderr(&out)
     );
+    // A model that turns stiff only after the start: Robertson's kinetics, whose Jacobian at
+    // t = 0 is not, by Hairer's test along the run.
+    let robertson = "settings stop = 40, dt = 1, method = rk45\ninit Y1 = 1\nflow Y1 = +dt*(-0.04*Y1 + 1e4*Y2*Y3)\ninit Y2 = 0\nflow Y2 = +dt*(0.04*Y1 - 1e4*Y2*Y3 - 3e7*Y2*Y2)\ninit Y3 = 0\nflow Y3 = +dt*(3e7*Y2*Y2)\n";
+    let out = stockflow(&["run", &listing(&dir, "robertson.lst", robertson)]);
+    assert!(
+        stderr(&out).contains("per dt: the model is stiff (from TIME = 0.04607945 on, its steps were held at the edge of rk45's stability"),
+        "{}",
+        stderr(&out)
+    );
     // ros23 copes with stiffness: its many steps are its tolerance's.
     let out = stockflow(&["run", &model, "--method", "ros23", "--rtol", "1e-10"]);
     assert_eq!(stderr(&out), "");
