@@ -168,12 +168,19 @@ impl Simulation<'_> {
         // Whether the state has moved since ros23 last linearized (a rejected step keeps
         // the Jacobian of its start).
         let mut fresh = true;
+        // Whether the last step tried here was rejected: only a step shrunk so is too small.
+        let mut shrinking = false;
         while at < to {
             let remaining = to - at;
-            let h = self.control.step.min(remaining);
-            let last = h >= remaining * (1.0 - 1e-12);
             // A step TIME cannot resolve would not move it (far from 0, as at 1e15).
             let smallest = (1e-12 * span).max(RESOLVED_ULPS * ulp(at));
+            if !shrinking {
+                // A step carried in from the interval before, which a rate that switched at
+                // its end may have cut down, starts from the floor at least.
+                self.control.step = self.control.step.max(smallest);
+            }
+            let h = self.control.step.min(remaining);
+            let last = h >= remaining * (1.0 - 1e-12);
             if !last && h < smallest {
                 let var = self.program.rates.get(self.control.worst).map(|r| r.1);
                 return Err(blocked.unwrap_or(RunError::StepTooSmall {
@@ -199,9 +206,11 @@ impl Simulation<'_> {
                     self.stages.k.swap(0, last_stage);
                     self.control.step = grown(h, error, order);
                     fresh = true;
+                    shrinking = false;
                 }
                 outcome => {
                     self.control.rejected += 1;
+                    shrinking = true;
                     let shrunk = match outcome {
                         Ok(error) => shrunk(h, error, order),
                         Err(bad) => {
@@ -318,6 +327,24 @@ fn grown(h: f64, error: f64, order: f64) -> f64 {
     h * factor.clamp(SHRINK, GROW)
 }
 
+/// The step after a rejected one of `h` with `error`; an error that is NaN (an estimate
+/// from a difference that overflowed) shrinks it the most.
 fn shrunk(h: f64, error: f64, order: f64) -> f64 {
+    if error.is_nan() {
+        return h * SHRINK;
+    }
     h * (SAFETY * error.powf(-1.0 / order)).clamp(SHRINK, 1.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{SHRINK, shrunk};
+
+    #[test]
+    fn a_nan_error_shrinks_the_step_the_most() {
+        // `clamp` keeps a NaN, and a NaN step was tried again for ever: `min` passes it over.
+        assert_eq!(shrunk(0.1, f64::NAN, 3.0), 0.1 * SHRINK);
+        assert_eq!(shrunk(0.1, f64::INFINITY, 5.0), 0.1 * SHRINK);
+        assert!((shrunk(0.1, 8.0, 3.0) - 0.1 * 0.9 / 2.0).abs() < 1e-15);
+    }
 }

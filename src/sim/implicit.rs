@@ -79,9 +79,7 @@ impl Simulation<'_> {
             LinearError::Run(e) => e,
             LinearError::Unsupported(_) => RunError::Singular { time },
         };
-        self.differentiate(false, &mut work.differences)
-            .map_err(unusable)?;
-        self.differentiate_in_time(&mut work.differences)
+        self.differentiate(false, true, &mut work.differences)
             .map_err(unusable)
     }
 

@@ -5,7 +5,7 @@ use super::run::{Quantity, RunError, Simulation, eval_each};
 use crate::eval::compile::CompiledKind;
 use crate::eval::{EDGE_SLOT, TIME_SLOT};
 use crate::model::VarId;
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DVectorView};
 
 /// Why rates could not be evaluated for analysis.
 #[derive(Debug)]
@@ -35,6 +35,13 @@ const SETTLED: f64 = 1e-8;
 /// them once, so that its steps allocate nothing.
 pub(super) struct Differences {
     pub(super) matrix: DMatrix<f64>,
+    /// The rates' derivative in TIME (`differentiate` with `in_time`).
+    pub(super) in_time: Vec<f64>,
+    probe: Probe,
+}
+
+/// Where the rates are evaluated for one column of differences.
+struct Probe {
     x: Vec<f64>,
     moved: Vec<f64>,
     ahead: Vec<f64>,
@@ -42,11 +49,12 @@ pub(super) struct Differences {
     /// The rates at half the distance, where a step in a rate is looked for (`OneSide`).
     ahead_half: Vec<f64>,
     behind_half: Vec<f64>,
+    /// The rates at the state itself.
     here: Vec<f64>,
     /// The slot vector, put back after each evaluation at moved levels.
     saved: Vec<f64>,
-    /// The rates' derivative in TIME (`differentiate_in_time`).
-    pub(super) in_time: Vec<f64>,
+    /// The column being computed.
+    column: Vec<f64>,
 }
 
 impl Differences {
@@ -54,17 +62,27 @@ impl Differences {
         let vector = || vec![0.0; levels];
         Differences {
             matrix: DMatrix::zeros(levels, levels),
-            x: vector(),
-            moved: vector(),
-            ahead: vector(),
-            behind: vector(),
-            ahead_half: vector(),
-            behind_half: vector(),
-            here: vector(),
-            saved: vec![0.0; slots],
             in_time: vector(),
+            probe: Probe {
+                x: vector(),
+                moved: vector(),
+                ahead: vector(),
+                behind: vector(),
+                ahead_half: vector(),
+                behind_half: vector(),
+                here: vector(),
+                saved: vec![0.0; slots],
+                column: vector(),
+            },
         }
     }
+}
+
+/// What a column of differences moves: a level, or TIME with the levels held.
+#[derive(Clone, Copy)]
+enum Direction {
+    Level(usize),
+    Time(Clock),
 }
 
 impl Simulation<'_> {
@@ -84,108 +102,126 @@ impl Simulation<'_> {
     /// integrator step actually evaluates).
     pub fn jacobian(&mut self, continuous: bool) -> Result<DMatrix<f64>, LinearError> {
         let mut differences = Differences::new(self.program.level_count, self.values.len());
-        self.differentiate(continuous, &mut differences)?;
+        self.differentiate(continuous, false, &mut differences)?;
         Ok(differences.matrix)
     }
 
-    /// `jacobian` into `d.matrix`, allocating nothing.
+    /// `jacobian` into `d.matrix`, allocating nothing; with `in_time`, also the rates'
+    /// derivative in TIME at the current levels into `d.in_time`. TIME moves but its window
+    /// does not, so a STEP holds, as it does through a step's stages, and DERIVN is held.
     pub(super) fn differentiate(
         &mut self,
         continuous: bool,
+        in_time: bool,
         d: &mut Differences,
     ) -> Result<(), LinearError> {
-        let Differences {
-            matrix,
-            x,
-            moved,
-            ahead,
-            behind,
-            ahead_half,
-            behind_half,
-            here,
-            saved,
-            ..
-        } = d;
-        x.copy_from_slice(self.levels());
-        moved.copy_from_slice(x);
+        let p = &mut d.probe;
+        p.x.copy_from_slice(self.levels());
+        p.moved.copy_from_slice(&p.x);
         // The rates at `x` itself: the side a jump leaves out is measured against them.
         // Differences on both sides of a state where a rate is infinite (`1/(X - 1)` at
         // X = 1) exist, but there is nothing there to linearize: the run stops at it.
-        self.rates_for(x, here, continuous, saved)?;
-        for j in 0..x.len() {
-            let h = DIFFERENCE_STEP * x[j].abs().max(1.0);
-            moved[j] = x[j] + h;
-            let forward = self.rates_for(moved, ahead, continuous, saved);
-            moved[j] = x[j] - h;
-            let backward = self.rates_for(moved, behind, continuous, saved);
-            moved[j] = x[j];
-            let (width, lost) = difference_width(forward, backward, x[j], h)?;
-            if let Some(side) = lost {
-                side.of(ahead, behind).copy_from_slice(here);
-            }
-            for (i, (a, b)) in ahead.iter().zip(behind.iter()).enumerate() {
-                matrix[(i, j)] = (a - b) / width;
-            }
-            if lost.is_some() || smooth(ahead, here, behind) {
-                continue;
-            }
-            // A rate that steps (`IF(X > 0, 5, 0)` at X = 0) gave a difference of the step
-            // over 2h: a mode of -1e5 that is not there. Each side is measured again at h/2
-            // (`OneSide::of`), and the rate takes the slope of the piece that holds `x`: the
-            // mean of the sides that reach it, or, stepping at once on both, the pieces'.
-            moved[j] = x[j] + h / 2.0;
-            self.rates_for(moved, ahead_half, continuous, saved)?;
-            moved[j] = x[j] - h / 2.0;
-            self.rates_for(moved, behind_half, continuous, saved)?;
-            moved[j] = x[j];
-            for i in 0..here.len() {
-                let forward = OneSide::of(ahead[i] - here[i], ahead_half[i] - here[i], h);
-                let backward = OneSide::of(here[i] - behind[i], here[i] - behind_half[i], h);
-                matrix[(i, j)] = match (forward, backward) {
-                    (OneSide::Piece(a), OneSide::Piece(b)) => (a + b) / 2.0,
-                    (OneSide::Piece(s), OneSide::Beyond(_))
-                    | (OneSide::Beyond(_), OneSide::Piece(s)) => s,
-                    (OneSide::Beyond(a), OneSide::Beyond(b)) => (a + b) / 2.0,
-                };
-            }
+        self.rates_for(&p.x, &mut p.here, continuous, &mut p.saved)?;
+        for j in 0..p.x.len() {
+            let h = DIFFERENCE_STEP * p.x[j].abs().max(1.0);
+            self.difference_column(p, Direction::Level(j), p.x[j], h, continuous)?;
+            d.matrix
+                .set_column(j, &DVectorView::from_slice(&p.column, p.column.len()));
+        }
+        if in_time {
+            let now = self.clock();
+            self.difference_column(
+                p,
+                Direction::Time(now),
+                now.time,
+                time_step(now.time),
+                false,
+            )?;
+            d.in_time.copy_from_slice(&p.column);
         }
         Ok(())
     }
 
-    /// The rates' derivative in TIME at the current levels into `d.in_time`, by central
-    /// differences (one-sided, against the rates at the current TIME, where one side leaves
-    /// the model's domain). TIME moves but its window does not, so a STEP holds, as it does
-    /// through a step's stages.
-    pub(super) fn differentiate_in_time(&mut self, d: &mut Differences) -> Result<(), LinearError> {
-        let Differences {
-            x,
-            ahead,
-            behind,
-            here,
-            saved,
-            in_time,
-            ..
-        } = d;
-        x.copy_from_slice(self.levels());
-        let now = self.clock();
-        let h = time_step(now.time);
-        let at = |time| Clock {
-            time,
-            edge: now.edge,
-        };
-        saved.copy_from_slice(&self.values);
-        let forward = self.frozen_rates(x, at(now.time + h), &[], &[], ahead);
-        let backward = self.frozen_rates(x, at(now.time - h), &[], &[], behind);
-        self.values.copy_from_slice(saved);
-        let (width, lost) = difference_width(forward, backward, now.time, h)?;
+    /// The rates' derivatives along `direction` at `center` into `p.column`: central
+    /// differences over ±h, one-sided against the rates at the state (`p.here`) where one
+    /// side leaves the model's domain.
+    ///
+    /// A rate that steps (`IF(X > 0, 5, 0)` at X = 0, `IF(TIME >= 2, 5, 0)` at TIME = 2) gave
+    /// a difference of the step over 2h: a mode of -1e5 that is not there, or a rate's change
+    /// in TIME that sent ros2 to 24796 where the solution is 1.97. Each side is measured again
+    /// at h/2 (`OneSide::of`), and the rate takes the slope of the piece that holds the state:
+    /// the mean of the sides that reach it, or, stepping at once on both, the pieces'.
+    fn difference_column(
+        &mut self,
+        p: &mut Probe,
+        direction: Direction,
+        center: f64,
+        h: f64,
+        continuous: bool,
+    ) -> Result<(), LinearError> {
+        let forward = self.rates_moved(p, direction, h, continuous, Into::Ahead);
+        let backward = self.rates_moved(p, direction, -h, continuous, Into::Behind);
+        let (width, lost) = difference_width(forward, backward, center, h)?;
         if let Some(side) = lost {
-            self.rates_for(x, here, false, saved)?;
-            side.of(ahead, behind).copy_from_slice(here);
+            side.of(&mut p.ahead, &mut p.behind)
+                .copy_from_slice(&p.here);
         }
-        for (t, (a, b)) in in_time.iter_mut().zip(ahead.iter().zip(behind.iter())) {
-            *t = (a - b) / width;
+        for (c, (a, b)) in p.column.iter_mut().zip(p.ahead.iter().zip(&p.behind)) {
+            *c = (a - b) / width;
+        }
+        if lost.is_some() || smooth(&p.ahead, &p.here, &p.behind) {
+            return Ok(());
+        }
+        self.rates_moved(p, direction, h / 2.0, continuous, Into::AheadHalf)?;
+        self.rates_moved(p, direction, -h / 2.0, continuous, Into::BehindHalf)?;
+        for i in 0..p.here.len() {
+            let here = p.here[i];
+            let forward = OneSide::of(p.ahead[i] - here, p.ahead_half[i] - here, h);
+            let backward = OneSide::of(here - p.behind[i], here - p.behind_half[i], h);
+            p.column[i] = match (forward, backward) {
+                (OneSide::Piece(a), OneSide::Piece(b)) => (a + b) / 2.0,
+                (OneSide::Piece(s), OneSide::Beyond(_))
+                | (OneSide::Beyond(_), OneSide::Piece(s)) => s,
+                (OneSide::Beyond(a), OneSide::Beyond(b)) => (a + b) / 2.0,
+            };
         }
         Ok(())
+    }
+
+    /// The rates with the state moved `by` along `direction`, into the probe's buffer
+    /// `into`; the simulation's state is left as it was.
+    fn rates_moved(
+        &mut self,
+        p: &mut Probe,
+        direction: Direction,
+        by: f64,
+        continuous: bool,
+        into: Into,
+    ) -> Result<(), LinearError> {
+        let out = match into {
+            Into::Ahead => &mut p.ahead,
+            Into::Behind => &mut p.behind,
+            Into::AheadHalf => &mut p.ahead_half,
+            Into::BehindHalf => &mut p.behind_half,
+        };
+        match direction {
+            Direction::Level(j) => {
+                p.moved[j] = p.x[j] + by;
+                let result = self.rates_for(&p.moved, out, continuous, &mut p.saved);
+                p.moved[j] = p.x[j];
+                result
+            }
+            Direction::Time(now) => {
+                p.saved.copy_from_slice(&self.values);
+                let at = Clock {
+                    time: now.time + by,
+                    edge: now.edge,
+                };
+                let result = self.frozen_rates(&p.x, at, &[], &[], out);
+                self.values.copy_from_slice(&p.saved);
+                result
+            }
+        }
     }
 
     fn rates_for(
@@ -419,6 +455,15 @@ impl Side {
             Side::Behind => behind,
         }
     }
+}
+
+/// Which of the probe's buffers an evaluation fills.
+#[derive(Clone, Copy)]
+enum Into {
+    Ahead,
+    Behind,
+    AheadHalf,
+    BehindHalf,
 }
 
 /// The width of the difference of rates evaluated at `x + h` (`forward`) and `x - h`

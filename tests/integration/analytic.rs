@@ -364,3 +364,21 @@ fn the_adaptive_methods_keep_the_meaning_of_pulse() {
         );
     }
 }
+
+#[test]
+fn the_rosenbrock_methods_take_a_rate_that_switches_in_time_at_a_grid_point() {
+    // IF(TIME >= 2, ...) jumps at a grid point. The rates' derivative in TIME was differenced
+    // across the jump (5 over 1.5e-5): ros2 gave X(4) = 6577.7 where the solution,
+    // 5 (1 - e^-(t-2)), is 4.32, and ros23 took 79 rejected steps to see past it.
+    let text = "settings stop = 4, dt = 0.5, method = ros2\ninit X = 0\nflow X = +dt*(IF(TIME >= 2, 5, 0) - X)";
+    let x = column(&run(text), "X");
+    let exact = 5.0 * (1.0 - (-2.0_f64).exp());
+    assert!(close(x[8], exact, 0.02, 0.0), "{x:?}");
+    // ros23 on a stiff mode there: the step into TIME = 2 sees the switch at its end and is
+    // cut down to 5e-13, which it carried into the next interval, below that interval's
+    // floor: the run stopped as if no step could meet the tolerance.
+    let text = "settings stop = 4, dt = 0.5, method = ros23\ninit X = 0\nflow X = +dt*(-1e4*(X - IF(TIME >= 2, 1, 0)))";
+    let x = column(&run(text), "X");
+    assert_eq!(x[3], 0.0, "{x:?}");
+    assert!(close(x[8], 1.0, 1e-6, 0.0), "{x:?}");
+}
