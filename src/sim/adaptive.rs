@@ -20,26 +20,6 @@ pub(super) fn trial(stage: Result<(), RunError>) -> Result<Result<(), RunError>,
     }
 }
 
-/// The root mean square of each level's error `estimate(i)` over its scale,
-/// atol + rtol·max(|old|, |new|), noting the level whose error is largest.
-pub(super) fn error_norm(
-    control: &mut Control,
-    old: &[f64],
-    new: &[f64],
-    estimate: impl Fn(usize) -> f64,
-) -> f64 {
-    let (mut sum, mut largest) = (0.0, 0.0);
-    for (i, (old, new)) in old.iter().zip(new).enumerate() {
-        let scale = control.atol + control.rtol * old.abs().max(new.abs());
-        let term = (estimate(i) / scale).powi(2);
-        if term > largest {
-            (largest, control.worst) = (term, i);
-        }
-        sum += term;
-    }
-    (sum / old.len().max(1) as f64).sqrt()
-}
-
 /// Where an adaptive method's last stage keeps the rates at the step's end (the next
 /// step's first), and the order of its error estimate's leading term, which sets how the
 /// step grows and shrinks.
@@ -243,15 +223,28 @@ impl Simulation<'_> {
             }
         }
         // The levels now hold the fifth-order solution (stage 7's point).
-        let k = &self.stages.k;
-        let estimate = |i: usize| (0..7).map(|j| E[j] * k[j][i]).sum::<f64>() * h;
-        let new = &self.values[first..first + count];
-        Ok(Ok(error_norm(
-            &mut self.control,
-            &self.stages.start,
-            new,
-            estimate,
-        )))
+        Ok(Ok(self.error_norm(|k, i| {
+            (0..7).map(|j| E[j] * k[j][i]).sum::<f64>() * h
+        })))
+    }
+
+    /// The root mean square over the levels of each one's error `estimate(k, i)` (from the
+    /// stages `k`) over its scale, atol + rtol·max(|old|, |new|), with the levels at the
+    /// step's start and end; it notes the level whose error is largest.
+    pub(super) fn error_norm(&mut self, estimate: impl Fn(&[Vec<f64>; 7], usize) -> f64) -> f64 {
+        let first = self.program.first_level;
+        let new = &self.values[first..first + self.program.level_count];
+        let (old, k, control) = (&self.stages.start, &self.stages.k, &mut self.control);
+        let (mut sum, mut largest) = (0.0, 0.0);
+        for (i, (old, new)) in old.iter().zip(new).enumerate() {
+            let scale = control.atol + control.rtol * old.abs().max(new.abs());
+            let term = (estimate(k, i) / scale).powi(2);
+            if term > largest {
+                (largest, control.worst) = (term, i);
+            }
+            sum += term;
+        }
+        (sum / old.len().max(1) as f64).sqrt()
     }
 
     /// Hairer's test after an accepted Dormand-Prince step of `h` from `at`: stages 6 and 7

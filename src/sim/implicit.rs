@@ -8,7 +8,7 @@
 //! step instead of blowing up, and second order. Each step differences the rates for J (two
 //! evaluations per level) and factors W, so it suits models of up to a few hundred levels.
 
-use super::adaptive::{Trial, error_norm, trial};
+use super::adaptive::{Trial, trial};
 use super::linear::{Differences, LinearError};
 use super::run::{RunError, Simulation};
 use nalgebra::{DMatrix, DVectorViewMut};
@@ -180,15 +180,9 @@ impl Simulation<'_> {
         if !work.solve(k3) {
             return singular();
         }
-        let k = &self.stages.k;
-        let estimate = |i: usize| h / 6.0 * (k[1][i] - 2.0 * k[3][i] + k[5][i]);
-        let new = &self.values[first..first + count];
-        Ok(Ok(error_norm(
-            &mut self.control,
-            &self.stages.start,
-            new,
-            estimate,
-        )))
+        Ok(Ok(self.error_norm(|k, i| {
+            h / 6.0 * (k[1][i] - 2.0 * k[3][i] + k[5][i])
+        })))
     }
 }
 
