@@ -447,17 +447,6 @@ impl Session {
         })
     }
 
-    /// A mode of the model at the start time that dies out within a hundredth of `dt` (its
-    /// fastest decaying one): the mark of a stiff model on that grid. None where none does,
-    /// or the model cannot be linearized.
-    pub fn transient_mode(&self, request: &RunRequest, dt: f64) -> Option<nalgebra::Complex<f64>> {
-        let (linear, _) = self.linearization(request, None, false).ok()?;
-        let fastest = (linear.modes.iter().map(|m| m.eigenvalue))
-            .filter(|z| z.re < 0.0)
-            .max_by(|a, b| b.re.total_cmp(&a.re))?;
-        (-fastest.re * dt > 100.0).then_some(fastest)
-    }
-
     /// Runs into an in-memory table.
     pub fn table(&self, request: &RunRequest) -> Result<output::Table, Failure> {
         let mut table = output::Table::default();
@@ -549,7 +538,7 @@ impl Session {
             }
             RunError::StepTooSmall { method, time, var } => {
                 let message = format!(
-                    "run stopped: {} cannot meet its tolerance at TIME = {time} even with its smallest step (1e-12 of the interval it is crossing, or 16 units in the last place of TIME, which cannot resolve less)",
+                    "run stopped: {} cannot meet its tolerance at TIME = {time} even with its smallest step (16 units in the last place of TIME, or of the interval it is crossing, which cannot resolve less)",
                     method.name()
                 );
                 let advice = if method.implicit() {

@@ -10,7 +10,7 @@ use stockflow::diagnostic::closest;
 use stockflow::model::Method;
 use stockflow::output::plot::{Curves, PlotOptions};
 use stockflow::output::{AtomicFile, CsvSink, Sink, Table, same_file};
-use stockflow::sim::{RunSettings, Stats};
+use stockflow::sim::Stats;
 use stockflow::{Failed, Failure, RunRequest, Session};
 
 pub(crate) type Outcome = Result<(), Box<Failed>>;
@@ -601,30 +601,6 @@ pub(crate) fn progress_bar() -> impl FnMut(u64, u64) -> bool {
 /// More adaptive steps than this per dt, on average, ask whether the model is stiff.
 const STIFF_STEPS_PER_DT: f64 = 10.0;
 
-/// Why an rk45 run that took many steps was held down by stability, not accuracy: many steps
-/// alone may be a coarse grid over an oscillation. The model is stiff where a mode at the
-/// start dies out well inside a dt, or where Hairer's test found it so along the run.
-fn stiffness(
-    session: &Session,
-    request: &RunRequest,
-    settings: &RunSettings,
-    stats: Stats,
-) -> Option<String> {
-    if let Some(mode) = session.transient_mode(request, settings.dt) {
-        return Some(format!(
-            "its mode {} at TIME = {} dies out in a small part of a dt, and rk45's stability holds its steps down to it",
-            stockflow::output::analysis::eigenvalue(mode),
-            stockflow::diagnostic::Number(settings.start)
-        ));
-    }
-    stats.stiff_from.map(|time| {
-        format!(
-            "from TIME = {} on, its steps were held at the edge of rk45's stability, not by its accuracy",
-            stockflow::output::analysis::significant(time)
-        )
-    })
-}
-
 pub(crate) fn report_stats(
     wanted: bool,
     session: &Session,
@@ -637,12 +613,19 @@ pub(crate) fn report_stats(
         && s.method == Method::Rk45
     {
         let per_dt = stats.steps as f64 / (s.span() / s.dt).round().max(1.0);
-        if per_dt > STIFF_STEPS_PER_DT
-            && let Some(why) = stiffness(session, request, s, stats)
-        {
+        // Many steps alone may be a coarse grid over an oscillation, or a fast start that
+        // soon dies out; the model is stiff where most of the steps sat at the edge of
+        // rk45's stability.
+        if per_dt > STIFF_STEPS_PER_DT && stats.held > stats.steps / 2 {
+            let from = stats.stiff_from.map_or(String::new(), |time| {
+                format!(
+                    " from TIME = {} on",
+                    stockflow::output::analysis::significant(time)
+                )
+            });
             print_stderr(&format!(
-                "warning: rk45 took {} steps, {per_dt:.0} per dt: the model is stiff ({why}); the implicit `--method ros23`, with error control too, may take far fewer steps (see `stockflow linearize`)\n",
-                stats.steps,
+                "warning: rk45 took {} steps, {per_dt:.0} per dt: the model is stiff ({} of its steps{from} were held at the edge of its stability, not by its accuracy); the implicit `--method ros23`, with error control too, may take far fewer steps (see `stockflow linearize`)\n",
+                stats.steps, stats.held,
             ));
         }
     }

@@ -48,6 +48,8 @@ pub struct Control {
     steps_since_stiff: u32,
     /// Where that test first found the model stiff: 15 such steps with no 6 others between.
     pub stiff_from: Option<f64>,
+    /// The accepted steps held so, over the run.
+    pub held: u64,
 }
 
 impl Control {
@@ -62,6 +64,7 @@ impl Control {
             stiff_steps: 0,
             steps_since_stiff: 0,
             stiff_from: None,
+            held: 0,
         }
     }
 }
@@ -152,8 +155,12 @@ impl Simulation<'_> {
         let mut shrinking = false;
         while at < to {
             let remaining = to - at;
-            // A step TIME cannot resolve would not move it (far from 0, as at 1e15).
-            let smallest = (1e-12 * span).max(RESOLVED_ULPS * ulp(at));
+            // A step TIME cannot resolve would not move it (far from 0, as at 1e15), nor one
+            // the interval cannot (near 0). A floor of 1e-12 of the interval stopped ros23
+            // where a stiff mode's rate jumps in TIME: the step across the jump must shrink
+            // until the jump's share of its error fits the tolerance, below 5e-13 for a rate
+            // of -1e5 (X - IF(TIME >= 2.2, 1, 0)) on a grid of 0.5.
+            let smallest = RESOLVED_ULPS * ulp(at).max(ulp(span));
             if !shrinking {
                 // A step carried in from the interval before, which a rate that switched at
                 // its end may have cut down, starts from the floor at least.
@@ -262,6 +269,7 @@ impl Simulation<'_> {
         }
         let control = &mut self.control;
         if states > 0.0 && h * (rates / states).sqrt() > STABILITY_BOUND {
+            control.held += 1;
             control.steps_since_stiff = 0;
             control.stiff_steps += 1;
             if control.stiff_steps == STIFF_STEPS {
@@ -302,7 +310,8 @@ impl Simulation<'_> {
     }
 }
 
-/// How many units in the last place of TIME make a time distinctly later: the least step.
+/// How many units in the last place of TIME (or of the interval) make a time distinctly
+/// later: the least step.
 const RESOLVED_ULPS: f64 = 16.0;
 
 /// The spacing of the doubles at `t` (at least the smallest positive double).

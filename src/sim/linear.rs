@@ -115,6 +115,8 @@ impl Simulation<'_> {
         in_time: bool,
         d: &mut Differences,
     ) -> Result<(), LinearError> {
+        // The rates at the state are taken as the columns take theirs; TIME's are frozen.
+        debug_assert!(!(continuous && in_time), "TIME's column holds DERIVN");
         let p = &mut d.probe;
         p.x.copy_from_slice(self.levels());
         p.moved.copy_from_slice(&p.x);
@@ -159,8 +161,8 @@ impl Simulation<'_> {
         h: f64,
         continuous: bool,
     ) -> Result<(), LinearError> {
-        let forward = self.rates_moved(p, direction, h, continuous, Into::Ahead);
-        let backward = self.rates_moved(p, direction, -h, continuous, Into::Behind);
+        let forward = self.rates_moved(p, direction, h, continuous, Buffer::Ahead);
+        let backward = self.rates_moved(p, direction, -h, continuous, Buffer::Behind);
         let (width, lost) = difference_width(forward, backward, center, h)?;
         if let Some(side) = lost {
             side.of(&mut p.ahead, &mut p.behind)
@@ -172,8 +174,8 @@ impl Simulation<'_> {
         if lost.is_some() || smooth(&p.ahead, &p.here, &p.behind) {
             return Ok(());
         }
-        self.rates_moved(p, direction, h / 2.0, continuous, Into::AheadHalf)?;
-        self.rates_moved(p, direction, -h / 2.0, continuous, Into::BehindHalf)?;
+        self.rates_moved(p, direction, h / 2.0, continuous, Buffer::AheadHalf)?;
+        self.rates_moved(p, direction, -h / 2.0, continuous, Buffer::BehindHalf)?;
         for i in 0..p.here.len() {
             let here = p.here[i];
             let forward = OneSide::of(p.ahead[i] - here, p.ahead_half[i] - here, h);
@@ -196,13 +198,13 @@ impl Simulation<'_> {
         direction: Direction,
         by: f64,
         continuous: bool,
-        into: Into,
+        into: Buffer,
     ) -> Result<(), LinearError> {
         let out = match into {
-            Into::Ahead => &mut p.ahead,
-            Into::Behind => &mut p.behind,
-            Into::AheadHalf => &mut p.ahead_half,
-            Into::BehindHalf => &mut p.behind_half,
+            Buffer::Ahead => &mut p.ahead,
+            Buffer::Behind => &mut p.behind,
+            Buffer::AheadHalf => &mut p.ahead_half,
+            Buffer::BehindHalf => &mut p.behind_half,
         };
         match direction {
             Direction::Level(j) => {
@@ -459,7 +461,7 @@ impl Side {
 
 /// Which of the probe's buffers an evaluation fills.
 #[derive(Clone, Copy)]
-enum Into {
+enum Buffer {
     Ahead,
     Behind,
     AheadHalf,

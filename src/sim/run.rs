@@ -51,8 +51,10 @@ pub struct Stats {
     pub rejected: u64,
     /// Evaluations of the rates (each integrator stage, each Jacobian column pair).
     pub evaluations: u64,
-    /// Where rk45 found its steps held down by stability (`adaptive::Control`).
+    /// Where rk45 found its steps held down by stability (`adaptive::Control`), and how
+    /// many of them were.
     pub stiff_from: Option<f64>,
+    pub held: u64,
 }
 
 /// Which value of a variable went bad.
@@ -426,6 +428,7 @@ impl<'p> Simulation<'p> {
             rejected: self.control.rejected,
             evaluations: self.evaluations,
             stiff_from: self.control.stiff_from,
+            held: self.control.held,
         }
     }
 

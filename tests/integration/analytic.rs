@@ -377,8 +377,14 @@ fn the_rosenbrock_methods_take_a_rate_that_switches_in_time_at_a_grid_point() {
     // ros23 on a stiff mode there: the step into TIME = 2 sees the switch at its end and is
     // cut down to 5e-13, which it carried into the next interval, below that interval's
     // floor: the run stopped as if no step could meet the tolerance.
-    let text = "settings stop = 4, dt = 0.5, method = ros23\ninit X = 0\nflow X = +dt*(-1e4*(X - IF(TIME >= 2, 1, 0)))";
-    let x = column(&run(text), "X");
-    assert_eq!(x[3], 0.0, "{x:?}");
-    assert!(close(x[8], 1.0, 1e-6, 0.0), "{x:?}");
+    // On a stiffer mode, and between grid points, the step across the jump must shrink below
+    // the floor the steps once had, 1e-12 of the interval (5e-13).
+    for (rate, at) in [(1e4, 2.0), (1e5, 2.0), (1e5, 2.2)] {
+        let text = format!(
+            "settings stop = 4, dt = 0.5, method = ros23\ninit X = 0\nflow X = +dt*(-{rate:e}*(X - IF(TIME >= {at}, 1, 0)))"
+        );
+        let x = column(&run(&text), "X");
+        assert_eq!(x[3], 0.0, "{rate} {at}: {x:?}");
+        assert!(close(x[8], 1.0, 1e-6, 0.0), "{rate} {at}: {x:?}");
+    }
 }

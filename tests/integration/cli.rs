@@ -231,12 +231,15 @@ fn rk45_warns_of_a_model_whose_steps_look_held_down_by_stiffness() {
     let robertson = "settings stop = 40, dt = 1, method = rk45\ninit Y1 = 1\nflow Y1 = +dt*(-0.04*Y1 + 1e4*Y2*Y3)\ninit Y2 = 0\nflow Y2 = +dt*(0.04*Y1 - 1e4*Y2*Y3 - 3e7*Y2*Y2)\ninit Y3 = 0\nflow Y3 = +dt*(3e7*Y2*Y2)\n";
     let out = stockflow(&["run", &listing(&dir, "robertson.lst", robertson)]);
     assert!(
-        stderr(&out).contains("per dt: the model is stiff (from TIME = 0.04607945 on, its steps were held at the edge of rk45's stability"),
+        stderr(&out).contains("per dt: the model is stiff (19906 of its steps from TIME = 0.04607945 on were held at the edge of its stability"),
         "{}",
         stderr(&out)
     );
-    // ros23 copes with stiffness: its many steps are its tolerance's.
-    let out = stockflow(&["run", &model, "--method", "ros23", "--rtol", "1e-10"]);
+    // A fast start that soon dies out, beside an oscillation whose accuracy then sets the
+    // steps (ros23 takes ten times as many): the linearization at the start alone, which
+    // the warning once relied on, called it stiff.
+    let fading = "settings stop = 100, dt = 5, method = rk45\ninit X = 1\nflow X = -dt*1e3*X*X\ninit Y = 1\nflow Y = +dt*V\ninit V = 0\nflow V = -dt*Y\n";
+    let out = stockflow(&["run", &listing(&dir, "fading.lst", fading)]);
     assert_eq!(stderr(&out), "");
     let out = stockflow(&["run", SHIP, "--method", "rk45"]);
     assert_eq!(stderr(&out), "");
