@@ -217,35 +217,32 @@ fn a_grid_broken_by_a_flag_is_a_usage_error_not_the_listings() {
 #[test]
 fn rk45_warns_of_a_model_whose_steps_look_held_down_by_stiffness() {
     let dir = tempfile::tempdir().unwrap();
-    let stiff = "settings stop = 1, dt = 0.1, method = rk45\ninit X = 0\nflow X = +dt*R\naux R = -1e4*(X - COS(TIME))\n";
-    let model = listing(&dir, "stiff.lst", stiff);
-    let out = stockflow(&["run", &model]);
-    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
-    assert!(
-        stderr(&out).contains("per dt: the model is stiff"),
-        "{}",
+    // What `run` says on stderr of the listing `text`, which must run.
+    let warning = |name: &str, text: &str| {
+        let out = stockflow(&["run", &listing(&dir, name, text)]);
+        assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
         stderr(&out)
-    );
+    };
+    let stiff = "settings stop = 1, dt = 0.1, method = rk45\ninit X = 0\nflow X = +dt*R\naux R = -1e4*(X - COS(TIME))\n";
+    let said = warning("stiff.lst", stiff);
+    assert!(said.contains("per dt: the model is stiff"), "{said}");
     // A model that turns stiff only after the start: Robertson's kinetics, whose Jacobian at
     // t = 0 is not, by Hairer's test along the run.
     let robertson = "settings stop = 40, dt = 1, method = rk45\ninit Y1 = 1\nflow Y1 = +dt*(-0.04*Y1 + 1e4*Y2*Y3)\ninit Y2 = 0\nflow Y2 = +dt*(0.04*Y1 - 1e4*Y2*Y3 - 3e7*Y2*Y2)\ninit Y3 = 0\nflow Y3 = +dt*(3e7*Y2*Y2)\n";
-    let out = stockflow(&["run", &listing(&dir, "robertson.lst", robertson)]);
+    let said = warning("robertson.lst", robertson);
     assert!(
-        stderr(&out).contains("per dt: the model is stiff (19906 of its steps from TIME = 0.04607945 on were held at the edge of its stability"),
-        "{}",
-        stderr(&out)
+        said.contains("per dt: the model is stiff (19906 of its steps from TIME = 0.04607945 on were held at the edge of its stability"),
+        "{said}"
     );
     // A fast start that soon dies out, beside an oscillation whose accuracy then sets the
     // steps (ros23 takes ten times as many): the linearization at the start alone, which
     // the warning once relied on, called it stiff.
     let fading = "settings stop = 100, dt = 5, method = rk45\ninit X = 1\nflow X = -dt*1e3*X*X\ninit Y = 1\nflow Y = +dt*V\ninit V = 0\nflow V = -dt*Y\n";
-    let out = stockflow(&["run", &listing(&dir, "fading.lst", fading)]);
-    assert_eq!(stderr(&out), "");
-    let out = stockflow(&["run", SHIP, "--method", "rk45"]);
-    assert_eq!(stderr(&out), "");
+    assert_eq!(warning("fading.lst", fading), "");
     // Many steps a dt over an oscillation on a coarse grid are accuracy's, not stiffness.
     let coarse = "settings stop = 400, dt = 40, method = rk45\ninit X = 1\nflow X = +dt*V\ninit V = 0\nflow V = -dt*X\n";
-    let out = stockflow(&["run", &listing(&dir, "coarse.lst", coarse)]);
+    assert_eq!(warning("coarse.lst", coarse), "");
+    let out = stockflow(&["run", SHIP, "--method", "rk45"]);
     assert_eq!(stderr(&out), "");
 }
 
