@@ -538,7 +538,7 @@ impl Session {
             }
             RunError::StepTooSmall { method, time, var } => {
                 let message = format!(
-                    "run stopped: {} cannot meet its tolerance at TIME = {time} even with its smallest step (16 units in the last place of TIME, or of the interval it is crossing, which cannot resolve less)",
+                    "run stopped: {} cannot meet its tolerance at TIME = {time}: its steps would have to shrink below 16 units in the last place of TIME or of the interval it is crossing, which cannot resolve less, or stay below 1e-12 of that interval for over 1,000 steps",
                     method.name()
                 );
                 let advice = if method.implicit() {

@@ -614,25 +614,32 @@ pub(crate) fn report_stats(
     {
         let per_dt = stats.steps as f64 / (s.span() / s.dt).round().max(1.0);
         // Many steps alone may be a coarse grid over an oscillation, or a fast start that
-        // soon dies out; the model is stiff where most of the steps sat at the edge of
-        // rk45's stability.
-        if per_dt > STIFF_STEPS_PER_DT && stats.held > stats.steps / 2 {
+        // soon dies out; the model is stiff where many of the steps sat at the edge of
+        // rk45's stability. Hairer's test finds a bit over half of them so on a mode that
+        // sets every step (X' = -1e4 (X - COS(TIME)): 0.55 to 0.6, 0.48 at TIME = 1e9).
+        if per_dt > STIFF_STEPS_PER_DT && stats.held > stats.steps / 3 {
             let from = stats.stiff_from.map_or(String::new(), |time| {
                 format!(
-                    " from TIME = {} on",
+                    " at TIME = {}",
                     stockflow::output::analysis::significant(time)
                 )
             });
             print_stderr(&format!(
-                "warning: rk45 took {} steps, {per_dt:.0} per dt: the model is stiff ({} of its steps{from} were held at the edge of its stability, not by its accuracy); the implicit `--method ros23`, with error control too, may take far fewer steps (see `stockflow linearize`)\n",
+                "warning: rk45 took {} steps, {per_dt:.0} per dt: the model is stiff ({} of them were held at the edge of its stability, not by its accuracy, the model turning stiff{from}); the implicit `--method ros23`, with error control too, may take far fewer steps (see `stockflow linearize`)\n",
                 stats.steps, stats.held,
             ));
         }
     }
     if wanted {
-        let method = settings.map_or("?", |s| s.method.name());
+        let method = settings.as_ref().map(|s| s.method);
+        // rk45's held steps say how much of its work stability made.
+        let held = match method {
+            Some(Method::Rk45) => format!(" ({} held by stability)", stats.held),
+            _ => String::new(),
+        };
         print_stderr(&format!(
-            "stats: method {method}, {} steps, {} rejected, {} rate evaluations, {:.3} s\n",
+            "stats: method {}, {} steps{held}, {} rejected, {} rate evaluations, {:.3} s\n",
+            method.map_or("?", Method::name),
             stats.steps,
             stats.rejected,
             stats.evaluations,

@@ -153,6 +153,9 @@ impl Simulation<'_> {
         let mut fresh = true;
         // Whether the last step tried here was rejected: only a step shrunk so is too small.
         let mut shrinking = false;
+        // Accepted steps in a row below 1e-12 of the interval: crossing a jump takes a few,
+        // a rate that chatters (-1e6*SIGN(X)) would take 1e14 to cross a grid interval.
+        let mut tiny = 0;
         while at < to {
             let remaining = to - at;
             // A step TIME cannot resolve would not move it (far from 0, as at 1e15), nor one
@@ -168,7 +171,7 @@ impl Simulation<'_> {
             }
             let h = self.control.step.min(remaining);
             let last = h >= remaining * (1.0 - 1e-12);
-            if !last && h < smallest {
+            if (!last && h < smallest) || tiny > TINY_STEPS {
                 let var = self.program.rates.get(self.control.worst).map(|r| r.1);
                 return Err(blocked.unwrap_or(RunError::StepTooSmall {
                     method: self.method,
@@ -185,6 +188,7 @@ impl Simulation<'_> {
             match outcome {
                 Ok(error) if error <= 1.0 => {
                     self.control.accepted += 1;
+                    tiny = if h < TINY * span { tiny + 1 } else { 0 };
                     if self.method == Method::Rk45 {
                         self.note_stiffness(at, h);
                     }
@@ -309,6 +313,11 @@ impl Simulation<'_> {
         Ok(())
     }
 }
+
+/// A step below this part of its grid interval is tiny, and more than `TINY_STEPS` of them
+/// in a row are stuck.
+const TINY: f64 = 1e-12;
+const TINY_STEPS: u32 = 1000;
 
 /// How many units in the last place of TIME (or of the interval) make a time distinctly
 /// later: the least step.

@@ -231,7 +231,7 @@ fn rk45_warns_of_a_model_whose_steps_look_held_down_by_stiffness() {
     let robertson = "settings stop = 40, dt = 1, method = rk45\ninit Y1 = 1\nflow Y1 = +dt*(-0.04*Y1 + 1e4*Y2*Y3)\ninit Y2 = 0\nflow Y2 = +dt*(0.04*Y1 - 1e4*Y2*Y3 - 3e7*Y2*Y2)\ninit Y3 = 0\nflow Y3 = +dt*(3e7*Y2*Y2)\n";
     let said = warning("robertson.lst", robertson);
     assert!(
-        said.contains("per dt: the model is stiff (19906 of its steps from TIME = 0.04607945 on were held at the edge of its stability"),
+        said.contains("per dt: the model is stiff (19906 of them were held at the edge of its stability, not by its accuracy, the model turning stiff at TIME = 0.04607945)"),
         "{said}"
     );
     // A fast start that soon dies out, beside an oscillation whose accuracy then sets the
