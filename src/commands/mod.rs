@@ -620,12 +620,12 @@ pub(crate) fn report_stats(
         if per_dt > STIFF_STEPS_PER_DT && stats.held > stats.steps / 3 {
             let from = stats.stiff_from.map_or(String::new(), |time| {
                 format!(
-                    " at TIME = {}",
+                    ", the model turning stiff at TIME = {}",
                     stockflow::output::analysis::significant(time)
                 )
             });
             print_stderr(&format!(
-                "warning: rk45 took {} steps, {per_dt:.0} per dt: the model is stiff ({} of them were held at the edge of its stability, not by its accuracy, the model turning stiff{from}); the implicit `--method ros23`, with error control too, may take far fewer steps (see `stockflow linearize`)\n",
+                "warning: rk45 took {} steps, {per_dt:.0} per dt: the model is stiff ({} of them were held at the edge of its stability, not by its accuracy{from}); the implicit `--method ros23`, with error control too, may take far fewer steps (see `stockflow linearize`)\n",
                 stats.steps, stats.held,
             ));
         }
