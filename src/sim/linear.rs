@@ -85,6 +85,16 @@ enum Direction {
     Time(Clock),
 }
 
+impl Direction {
+    /// Where the differences are taken, from the levels `x`, and their step.
+    fn center_and_step(self, x: &[f64]) -> (f64, f64) {
+        match self {
+            Direction::Level(j) => (x[j], DIFFERENCE_STEP * x[j].abs().max(1.0)),
+            Direction::Time(now) => (now.time, time_step(now.time)),
+        }
+    }
+}
+
 impl Simulation<'_> {
     /// The levels as they stand, in slot order.
     pub fn levels(&self) -> &[f64] {
@@ -125,27 +135,19 @@ impl Simulation<'_> {
         // X = 1) exist, but there is nothing there to linearize: the run stops at it.
         self.rates_for(&p.x, &mut p.here, continuous, &mut p.saved)?;
         for j in 0..p.x.len() {
-            let h = DIFFERENCE_STEP * p.x[j].abs().max(1.0);
-            self.difference_column(p, Direction::Level(j), p.x[j], h, continuous)?;
+            self.difference_column(p, Direction::Level(j), continuous)?;
             d.matrix
                 .set_column(j, &DVectorView::from_slice(&p.column, p.column.len()));
         }
         if in_time {
-            let now = self.clock();
-            self.difference_column(
-                p,
-                Direction::Time(now),
-                now.time,
-                time_step(now.time),
-                false,
-            )?;
+            self.difference_column(p, Direction::Time(self.clock()), false)?;
             d.in_time.copy_from_slice(&p.column);
         }
         Ok(())
     }
 
-    /// The rates' derivatives along `direction` at `center` into `p.column`: central
-    /// differences over ±h, one-sided against the rates at the state (`p.here`) where one
+    /// The rates' derivatives along `direction` into `p.column`: central differences over
+    /// ±h (`Direction::center_and_step`), one-sided against the rates at the state (`p.here`) where one
     /// side leaves the model's domain.
     ///
     /// A rate that steps (`IF(X > 0, 5, 0)` at X = 0, `IF(TIME >= 2, 5, 0)` at TIME = 2) gave
@@ -157,10 +159,9 @@ impl Simulation<'_> {
         &mut self,
         p: &mut Probe,
         direction: Direction,
-        center: f64,
-        h: f64,
         continuous: bool,
     ) -> Result<(), LinearError> {
+        let (center, h) = direction.center_and_step(&p.x);
         let forward = self.rates_moved(p, direction, h, continuous, Buffer::Ahead);
         let backward = self.rates_moved(p, direction, -h, continuous, Buffer::Behind);
         let (width, lost) = difference_width(forward, backward, center, h)?;
