@@ -26,9 +26,9 @@ fn amplification(method: Method, z: Complex<f64>) -> f64 {
         // ROS2's γ = 1 + 1/√2 and ode23s's 1/(2 + √2) (its k2 - k1 solve is the same step).
         Method::Ros2 | Method::Ros23 => {
             let gamma = if method == Method::Ros2 {
-                1.0 + std::f64::consts::FRAC_1_SQRT_2
+                Method::ROS2_GAMMA
             } else {
-                1.0 / (2.0 + std::f64::consts::SQRT_2)
+                Method::ROS23_GAMMA
             };
             let a = one / (one - z * gamma);
             one + z * a * 2.0 + z * z * a * a / 2.0 - z * a * a
@@ -216,7 +216,7 @@ mod tests {
     #[test]
     fn ros23s_amplification_is_its_step_on_a_linear_mode() {
         // ode23s's step on y' = λy (J = λ, no TIME term), written out, against R(hλ).
-        let d = 1.0 / (2.0 + std::f64::consts::SQRT_2);
+        let d = Method::ROS23_GAMMA;
         for (lambda, h) in [(-3.0, 0.5), (-250.0, 0.1), (0.7, 0.2), (-1e4, 1.0)] {
             let w = 1.0 - h * d * lambda;
             let k1 = lambda / w;

@@ -23,6 +23,11 @@ pub enum Method {
 }
 
 impl Method {
+    /// γ of W = I - γ·h·J in the Rosenbrock methods: ROS2's (Verwer et al., 1999) and
+    /// ros23's, ode23s's d (Shampine and Reichelt, 1997).
+    pub const ROS2_GAMMA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
+    pub const ROS23_GAMMA: f64 = 1.0 / (2.0 + std::f64::consts::SQRT_2);
+
     pub const NAMES: [&'static str; 6] = ["euler", "rk2", "rk4", "rk45", "ros2", "ros23"];
 
     pub fn parse(word: &str) -> Option<Method> {

@@ -11,13 +11,14 @@
 use super::adaptive::{Trial, trial};
 use super::linear::{Differences, LinearError};
 use super::run::{RunError, Simulation};
+use crate::model::Method;
 use nalgebra::{DMatrix, DVectorViewMut};
 use std::f64::consts::SQRT_2;
 
-const GAMMA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
+const GAMMA: f64 = Method::ROS2_GAMMA;
 
 /// ode23s's constants (Shampine and Reichelt, 1997, section 4.1): W = I - h·D·J.
-const D: f64 = 1.0 / (2.0 + SQRT_2);
+const D: f64 = Method::ROS23_GAMMA;
 const E32: f64 = 6.0 + SQRT_2;
 
 /// What the implicit methods work in, made before time 0 so that their steps allocate
