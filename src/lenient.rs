@@ -2,6 +2,7 @@
 //! slipped, equations glued together, split operators, prose in between), reporting every
 //! repair. Rules: docs/lenient.md.
 
+use crate::diagnostic::{Diagnostic, Span};
 use crate::model::build::{split_terms, strip_dt};
 use crate::report::lines;
 use crate::syntax::ast::ExprKind;
@@ -21,8 +22,9 @@ pub struct Fixed {
     /// The clean listing: one equation per line, keyword first.
     pub listing: String,
     pub repairs: Vec<Repair>,
-    /// Problems no repair can settle (names defined nowhere, ambiguous levels).
-    pub problems: Vec<String>,
+    /// Problems no repair can settle (names defined nowhere, ambiguous levels), with spans
+    /// in the pasted text.
+    pub problems: Vec<Diagnostic>,
 }
 
 impl Fixed {
@@ -31,9 +33,6 @@ impl Fixed {
         let mut out = String::new();
         for (k, r) in self.repairs.iter().enumerate() {
             out += &format!("{:>3}. line {}: {}\n", k + 1, r.line, r.what);
-        }
-        for p in &self.problems {
-            out += &format!("error: {p}\n");
         }
         out
     }
@@ -54,8 +53,19 @@ struct Token {
     kind: Kind,
     text: String,
     line: usize,
+    /// Where it stands in the pasted text, for the problems to point at.
+    span: Span,
     /// Whether whitespace came before it.
     spaced: bool,
+}
+
+impl Token {
+    /// The spans of its text before and after byte `cut` of it (the text is ASCII, or has lost
+    /// invisible characters that the spans then cover).
+    fn spans_around(&self, cut: usize) -> (Span, Span) {
+        let at = (self.span.start + cut).min(self.span.end);
+        (Span::new(self.span.start, at), Span::new(at, self.span.end))
+    }
 }
 
 fn is_keyword(word: &str) -> bool {
@@ -142,7 +152,8 @@ fn is_page_number(line: &str, last: Option<&Token>) -> bool {
 /// `line` as plain ASCII operators, reported: without its invisible characters (one inside a
 /// name, `K2\u{200b}3`, is no break in it) and with typeset operators read as theirs, before
 /// anything asks whether the line is prose (`− perceived` starts with an operator).
-fn plain(line: &str, line_no: usize, repairs: &mut Vec<Repair>) -> String {
+/// With the line comes, for each of its characters, the byte range in `line` it was read from.
+fn plain(line: &str, line_no: usize, repairs: &mut Vec<Repair>) -> (String, Vec<(usize, usize)>) {
     let hidden: Vec<String> = line
         .chars()
         .filter(|&c| is_invisible(c))
@@ -155,7 +166,9 @@ fn plain(line: &str, line_no: usize, repairs: &mut Vec<Repair>) -> String {
         });
     }
     let mut out = String::with_capacity(line.len());
-    for c in line.chars().filter(|&c| !is_invisible(c)) {
+    let mut from = Vec::with_capacity(line.len());
+    for (at, c) in line.char_indices().filter(|&(_, c)| !is_invisible(c)) {
+        from.push((at, at + c.len_utf8()));
         match typeset_operator(c) {
             Some(op) => {
                 repairs.push(Repair {
@@ -167,7 +180,7 @@ fn plain(line: &str, line_no: usize, repairs: &mut Vec<Repair>) -> String {
             None => out.push(c),
         }
     }
-    out
+    (out, from)
 }
 
 /// A line that marks a page and can be no operand: `- 12 -` (a centred page number) or
@@ -237,12 +250,18 @@ fn header(text: &str) -> impl Iterator<Item = &str> {
     lines(text).take_while(|l| l.trim().is_empty() || l.trim_start().starts_with("//"))
 }
 
+/// Where `part`, a slice of `text` (as `lines` yields), starts in it.
+fn offset_in(text: &str, part: &str) -> usize {
+    part.as_ptr() as usize - text.as_ptr() as usize
+}
+
 fn lex(text: &str, repairs: &mut Vec<Repair>) -> Vec<Token> {
     let mut tokens: Vec<Token> = Vec::new();
     let header = header(text).count();
     for (n, line) in lines(text).enumerate() {
         let line_no = n + 1;
-        let line = plain(line, line_no, repairs);
+        let offset = offset_in(text, line);
+        let (line, from) = plain(line, line_no, repairs);
         let line = line.as_str();
         if is_settings(line) {
             continue;
@@ -332,6 +351,7 @@ fn lex(text: &str, repairs: &mut Vec<Repair>) -> Vec<Token> {
                 kind,
                 text,
                 line: line_no,
+                span: Span::new(offset + from[start].0, offset + from[i - 1].1),
                 spaced,
             });
             spaced = false;
@@ -396,13 +416,16 @@ fn split_glued_keywords(tokens: Vec<Token>, repairs: &mut Vec<Repair>) -> Vec<To
                         &t.text[cut..]
                     ),
                 });
+                let (name, keyword) = t.spans_around(cut);
                 out.push(Token {
                     text: t.text[..cut].to_string(),
+                    span: name,
                     ..t.clone()
                 });
                 out.push(Token {
                     kind: Kind::Keyword,
                     text: t.text[cut..].to_string(),
+                    span: keyword,
                     spaced: false,
                     ..t
                 });
@@ -421,7 +444,7 @@ fn split_glued_keywords(tokens: Vec<Token>, repairs: &mut Vec<Repair>) -> Vec<To
 fn split_leading_keywords(
     tokens: Vec<Token>,
     repairs: &mut Vec<Repair>,
-    problems: &mut Vec<String>,
+    problems: &mut Vec<Diagnostic>,
 ) -> Vec<Token> {
     let mut uses: HashMap<String, usize> = HashMap::new();
     for t in tokens.iter().filter(|t| t.kind == Kind::Name) {
@@ -454,13 +477,16 @@ fn split_leading_keywords(
                     line: t.line,
                     what: format!("split `{}` into the keyword `{head}` and `{rest}`", t.text),
                 });
+                let (keyword, name) = t.spans_around(head.len());
                 out.push(Token {
                     kind: Kind::Keyword,
                     text: head.to_string(),
+                    span: keyword,
                     ..t.clone()
                 });
                 out.push(Token {
                     text: rest.to_string(),
+                    span: name,
                     spaced: false,
                     ..t.clone()
                 });
@@ -468,10 +494,13 @@ fn split_leading_keywords(
             (false, true) => out.push(t.clone()),
             (true, true) | (false, false) if after_keyword => out.push(t.clone()),
             _ => {
-                problems.push(format!(
-                    "`{}` (line {}) may be the keyword `{head}` glued to `{rest}`, or a name of its own: write `{head} {rest}` or put a keyword before `{}`",
-                    t.text, t.line, t.text
-                ));
+                let message = format!(
+                    "`{}` may be the keyword `{head}` glued to `{rest}`, or a name of its own",
+                    t.text
+                );
+                let fix = format!("write `{head} {rest}` or put a keyword before `{}`", t.text);
+                problems
+                    .push(Diagnostic::error(t.span, message, "keyword or name?").with_note(fix));
                 out.push(t.clone());
             }
         }
@@ -502,13 +531,16 @@ fn split_exponent_names(tokens: Vec<Token>, repairs: &mut Vec<Repair>) -> Vec<To
             line: t.line,
             what: format!("split `{}` into `{number}` and `{name}`", t.text),
         });
+        let (number_span, name_span) = t.spans_around(cut);
         out.push(Token {
             text: number.to_string(),
+            span: number_span,
             ..t.clone()
         });
         out.push(Token {
             kind: Kind::Name,
             text: name.to_string(),
+            span: name_span,
             spaced: false,
             ..t.clone()
         });
@@ -534,6 +566,7 @@ fn join_operators(tokens: Vec<Token>, repairs: &mut Vec<Repair>) -> Vec<Token> {
                 });
             }
             prev.text.push_str(&t.text);
+            prev.span = prev.span.to(t.span);
             continue;
         }
         out.push(t);
@@ -545,6 +578,7 @@ fn join_operators(tokens: Vec<Token>, repairs: &mut Vec<Repair>) -> Vec<Token> {
 struct Found {
     name: String,
     line: usize,
+    span: Span,
     rhs: Vec<Token>,
     keyword: Option<String>,
 }
@@ -558,7 +592,7 @@ fn operand_end(t: &Token) -> bool {
 fn equations(
     tokens: &[Token],
     repairs: &mut Vec<Repair>,
-    problems: &mut Vec<String>,
+    problems: &mut Vec<Diagnostic>,
 ) -> Vec<Found> {
     let mut found: Vec<Found> = Vec::new();
     let mut last_keyword: Option<String> = None;
@@ -594,6 +628,7 @@ fn equations(
             found.push(Found {
                 name: t.text.clone(),
                 line: t.line,
+                span: t.span,
                 rhs: Vec::new(),
                 keyword: last_keyword.take(),
             });
@@ -605,10 +640,16 @@ fn equations(
             if let Some(p) = previous.filter(|p| operand_end(p))
                 && matches!(t.kind, Kind::Number | Kind::Name)
             {
-                problems.push(format!(
-                    "`{}` (line {}) and `{}` (line {}) stand side by side with no operator between them, in the equation of `{}`: a page number, a number broken across lines, or a lost operator? Edit the text there",
-                    p.text, p.line, t.text, t.line, f.name
-                ));
+                let message = format!(
+                    "`{}` and `{}` stand side by side with no operator between them, in the equation of `{}`",
+                    p.text, t.text, f.name
+                );
+                let why = "a page number, a number broken across lines, or a lost operator? Edit the text there";
+                problems.push(
+                    Diagnostic::error(t.span, message, "no operator before this")
+                        .with_related(p.span, format!("`{}` is", p.text))
+                        .with_note(why),
+                );
             }
             f.rhs.push(t.clone());
         }
@@ -675,10 +716,11 @@ pub fn fix(text: &str) -> Fixed {
         let same = &by_name[&f.name.to_ascii_uppercase()];
         kinds[i] = match same.len() {
             1 if is_dt_sum(&rhs[i]) => {
-                problems.push(format!(
-                    "`{}` has a flow (line {}) but no initial value: add `init {} = ...`",
-                    f.name, f.line, f.name
-                ));
+                let message = format!("`{}` has a flow but no initial value", f.name);
+                problems.push(
+                    Diagnostic::error(f.span, message, "a flow with no init")
+                        .with_note(format!("add `init {} = ...`", f.name)),
+                );
                 "flow"
             }
             1 if is_numeric(&rhs[i]) => "const",
@@ -724,8 +766,17 @@ pub fn fix(text: &str) -> Fixed {
         }
     }
     problems.extend(undefined(&found));
-    if found.is_empty() && lines(text).any(|l| !l.trim().is_empty() && !is_prose(l, false)) {
-        problems.push("no equations found: nothing of the form `NAME = expression`".into());
+    if found.is_empty() {
+        // Pointed at the first line a formula could be on, else the first that is not blank.
+        let not_blank = |l: &&str| !l.trim().is_empty();
+        let first = lines(text).filter(not_blank).find(|l| !is_prose(l, false));
+        let line = first.or_else(|| lines(text).find(not_blank)).unwrap_or("");
+        let at = offset_in(text, line);
+        problems.push(Diagnostic::error(
+            Span::new(at, at + line.len()),
+            "no equations found: nothing of the form `NAME = expression`",
+            "no `NAME =` here or below",
+        ));
     }
     if let Some(first) = tokens.iter().find(|t| t.kind != Kind::Keyword)
         && found
@@ -791,10 +842,10 @@ fn canonical(
 }
 
 /// Names used but defined nowhere: the paste lost them.
-fn undefined(found: &[Found]) -> Vec<String> {
+fn undefined(found: &[Found]) -> Vec<Diagnostic> {
     let defined: HashSet<String> = found.iter().map(|f| f.name.to_ascii_uppercase()).collect();
-    // Each missing name with the line it is first used on and its users, in the order met.
-    let mut users: Vec<(String, usize, Vec<String>, bool)> = Vec::new();
+    // Each missing name with where it is first used and its users, in the order met.
+    let mut users: Vec<(String, Span, Vec<String>, bool)> = Vec::new();
     let mut index: HashMap<String, usize> = HashMap::new();
     let mut listed: HashSet<(usize, String)> = HashSet::new();
     for f in found {
@@ -807,7 +858,7 @@ fn undefined(found: &[Found]) -> Vec<String> {
             if t.kind == Kind::Name && !known {
                 let called = f.rhs.get(at + 1).is_some_and(|next| next.text == "(");
                 let k = *index.entry(upper).or_insert_with(|| {
-                    users.push((t.text.clone(), t.line, Vec::new(), called));
+                    users.push((t.text.clone(), t.span, Vec::new(), called));
                     users.len() - 1
                 });
                 if listed.insert((k, f.name.clone())) {
@@ -823,14 +874,18 @@ fn undefined(found: &[Found]) -> Vec<String> {
     };
     users
         .into_iter()
-        .map(|(name, line, who, called)| {
+        .map(|(name, span, who, called)| {
             let who = who.join(", ");
             if called {
                 let near = hint(&name, &mut crate::builtins::Builtin::names());
-                format!("`{name}(` on line {line} (in {who}) is not a builtin function{near}")
+                let message = format!("`{name}(` (in {who}) is not a builtin function{near}");
+                Diagnostic::error(span, message, "no such function")
             } else {
                 let near = hint(&name, &mut names.iter().copied());
-                format!("`{name}` is used by {who} (first on line {line}) but defined nowhere{near}: the paste may have lost it, so add a line such as `const {name} = ...`")
+                let message = format!("`{name}` is used by {who} but defined nowhere{near}");
+                let fix =
+                    format!("the paste may have lost it: add a line such as `const {name} = ...`");
+                Diagnostic::error(span, message, "defined nowhere").with_note(fix)
             }
         })
         .collect()

@@ -187,13 +187,13 @@ impl Session {
     /// Reads pasted text with the lenient reader and builds the listing it rebuilds; the
     /// report of repairs comes back with the session.
     pub fn open_lenient(path: &str) -> Result<(Session, String), Box<Failed>> {
-        let fixed = lenient::fix(&read_listing(path)?.text);
+        let pasted = read_listing(path)?;
+        let fixed = lenient::fix(&pasted.text);
         let report = fixed.report();
         if !fixed.problems.is_empty() {
-            return Err(Failed::new(
-                Source::new(path, ""),
-                Failure::Other(format!("the pasted text cannot be repaired:\n{report}")),
-            ));
+            let mut failed = Failed::new(pasted, Failure::Model(fixed.problems));
+            failed.context = format!("{report}the pasted text cannot be repaired:\n");
+            return Err(failed);
         }
         match Session::compile_repaired(path, &fixed) {
             Ok(session) => Ok((session, report)),

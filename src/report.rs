@@ -117,6 +117,9 @@ fn visible(c: char) -> char {
         code @ 0..0x20 if c != '\t' => char::from_u32(0x2400 + code).unwrap_or(c),
         0x7f => '\u{2421}',
         0x80..=0x9f => char::REPLACEMENT_CHARACTER,
+        // Characters of no width (zero-width spaces and joiners, a byte-order mark, a soft
+        // hyphen, as text pasted from a PDF holds) would put the caret past its column.
+        0xad | 0x200b..=0x200d | 0x2060 | 0xfeff => char::REPLACEMENT_CHARACTER,
         _ => c,
     }
 }

@@ -115,9 +115,11 @@ pub(crate) fn linearize(args: LinearizeArgs) -> Outcome {
 pub(crate) fn fix(file: &str, output: Option<&Path>) -> Outcome {
     let output = to_file(output);
     refuse_overwriting_inputs(file, output, None)?;
-    let fixed = stockflow::lenient::fix(&stockflow::read_listing(file)?.text);
+    let pasted = stockflow::read_listing(file)?;
+    let fixed = stockflow::lenient::fix(&pasted.text);
     print_stderr(&fixed.report());
     if !fixed.problems.is_empty() {
+        print_stderr(&pasted.render_all(&fixed.problems));
         let count = match fixed.problems.len() {
             1 => "1 problem".to_string(),
             n => format!("{n} problems"),

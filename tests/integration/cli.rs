@@ -704,6 +704,18 @@ fn fix_refuses_a_listing_it_cannot_make_whole() {
         "{}",
         stderr(&out)
     );
+    // A problem of the paste is shown where it stands, by `fix` and by `run --lenient`.
+    std::fs::write(&path, "init X = 0\nflow X = +dt*R\naux R = 2*Q\n").unwrap();
+    let place = format!("--> {}:3:11\n", path.display());
+    for args in [&["fix"][..], &["run", "--lenient", "--dt", "1"]] {
+        let out = stockflow(&[args, &[path.to_str().unwrap()]].concat());
+        assert_eq!(out.status.code(), Some(1));
+        assert!(
+            stderr(&out).contains(&place) && stderr(&out).contains("3 | aux R = 2*Q\n"),
+            "{}",
+            stderr(&out)
+        );
+    }
 }
 
 #[test]

@@ -81,12 +81,34 @@ fn the_report_names_every_kind_of_repair() {
 #[test]
 fn a_name_the_paste_lost_is_named_with_its_users() {
     let text = std::fs::read_to_string(root().join("models/ship_autopilot.pasted.txt")).unwrap();
-    let fixed = fix(&text.replace("U12MAX = 1", ""));
+    let text = text.replace("U12MAX = 1", "");
+    let shown = problems(&text);
+    assert!(
+        shown.starts_with(
+            "error: `U12MAX` is used by U13 but defined nowhere\n  --> pasted.txt:51:16\n"
+        ),
+        "{shown}"
+    );
+    assert!(
+        shown.ends_with("add a line such as `const U12MAX = ...`\n"),
+        "{shown}"
+    );
+}
+
+#[test]
+fn a_problem_points_at_its_column_in_the_pasted_line_past_invisible_characters() {
+    // A zero-width space before the name, and a typeset minus: each one character in the
+    // pasted line, shown one column wide.
+    let text = "init X = 1\nflow X = -dt*Y\naux Y = K\u{200b}*2 \u{2212} QQ\nconst K = 1\n";
     assert_eq!(
-        fixed.problems,
-        vec![
-            "`U12MAX` is used by U13 (first on line 51) but defined nowhere: the paste may have lost it, so add a line such as `const U12MAX = ...`"
-        ]
+        problems(text),
+        "error: `QQ` is used by Y but defined nowhere
+ --> pasted.txt:3:16
+  |
+3 | aux Y = K\u{fffd}*2 \u{2212} QQ
+  |                ^^ defined nowhere
+  = note: the paste may have lost it: add a line such as `const QQ = ...`
+"
     );
 }
 
@@ -94,11 +116,12 @@ fn a_name_the_paste_lost_is_named_with_its_users() {
 fn a_misspelt_function_or_name_in_a_paste_gets_the_nearest_spelling() {
     let fixed =
         fix("init X = 1\nflow X = -dt*Y\naux Y = SQRTT(X)\naux Z = RATEE\nconst RATE = 2\n");
+    let messages: Vec<&str> = fixed.problems.iter().map(|p| p.message.as_str()).collect();
     assert_eq!(
-        fixed.problems,
-        vec![
-            "`SQRTT(` on line 3 (in Y) is not a builtin function (did you mean `SQRT`?)",
-            "`RATEE` is used by Z (first on line 4) but defined nowhere (did you mean `RATE`?): the paste may have lost it, so add a line such as `const RATEE = ...`"
+        messages,
+        [
+            "`SQRTT(` (in Y) is not a builtin function (did you mean `SQRT`?)",
+            "`RATEE` is used by Z but defined nowhere (did you mean `RATE`?)"
         ]
     );
 }
@@ -195,11 +218,16 @@ fn pasted_with(from: &str, to: &str) -> stockflow::lenient::Fixed {
     fix(&text.replacen(from, to, 1))
 }
 
-/// The one problem the reader finds in `text`: a question for the user, not a guess.
+/// The problems the reader finds in `text`, as shown against it under the name `pasted.txt`.
+fn problems(text: &str) -> String {
+    Source::new("pasted.txt", text).render_all(&fix(text).problems)
+}
+
+/// The one problem the reader finds in `text`, as shown: a question for the user, not a guess.
 fn only_problem(text: &str) -> String {
     let fixed = fix(text);
-    assert_eq!(fixed.problems.len(), 1, "{}", fixed.report());
-    fixed.problems[0].clone()
+    assert_eq!(fixed.problems.len(), 1, "{}", problems(text));
+    problems(text)
 }
 
 /// The listing `text` is rebuilt into, which must need no fixing by hand.
@@ -231,12 +259,15 @@ fn a_lone_number_after_a_number_is_refused_not_glued() {
     ] {
         let fixed = pasted_with(from, to);
         assert_eq!(fixed.problems.len(), 1, "{}", fixed.report());
+        let problem = &fixed.problems[0];
         assert!(
-            fixed.problems[0].starts_with(&format!("`{first}` (line")),
+            problem
+                .message
+                .starts_with(&format!("`{first}` and `{second}` stand side by side")),
             "{}",
-            fixed.problems[0]
+            problem.message
         );
-        assert!(fixed.problems[0].contains(&format!("and `{second}` (line")));
+        assert_eq!(problem.related[0].1, format!("`{first}` is"));
     }
 }
 
@@ -259,7 +290,7 @@ fn a_wrapped_term_over_lower_case_names_is_kept() {
 fn a_keyword_is_split_off_a_name_only_where_the_case_changes() {
     // `KINIT` is one name that the paste defines nowhere, not `K` and `init`.
     let text = "init STOCK = 10\nflow STOCK = -dt*DRAIN\naux DRAIN = STOCK/TAU + LEAK\naux LEAK = K*KINIT\nconst K = 0.1\nconst TAU = 5\n";
-    assert!(only_problem(text).starts_with("`KINIT` is used by LEAK"));
+    assert!(only_problem(text).starts_with("error: `KINIT` is used by LEAK"));
 }
 
 #[test]
@@ -343,7 +374,13 @@ fn a_page_number_after_an_operator_is_refused_not_read_as_the_operand() {
     // `17` then `hares*hares`: a lower-case line after it was taken for prose, and the page
     // number became the operand.
     let text = "init hares = 30\nflow hares = -dt*EATEN\naux EATEN = 0.02*\n17\nhares*hares\n";
-    assert!(only_problem(text).starts_with("`17` (line 4) and `hares` (line 5)"));
+    let problem = only_problem(text);
+    assert!(
+        problem.starts_with("error: `17` and `hares` stand side by side")
+            && problem.contains("--> pasted.txt:5:")
+            && problem.contains("`17` is at pasted.txt:4:"),
+        "{problem}"
+    );
 }
 
 #[test]
@@ -360,11 +397,19 @@ fn a_keyword_glued_to_the_front_of_a_name_is_split_where_the_text_tells() {
         "{listing}"
     );
     let text = "init SHIPPED = 0\ninit flowSHIPPED = 4+dt*RATE\naux RATE = 1\n";
-    assert!(only_problem(text).starts_with("`flowSHIPPED` (line 2) may be the keyword `flow`"));
+    let problem = only_problem(text);
+    assert!(
+        problem.starts_with("error: `flowSHIPPED` may be the keyword `flow`")
+            && problem.contains("--> pasted.txt:2:6\n"),
+        "{problem}"
+    );
     // Neither named elsewhere, no keyword before it: a question for the user.
     let text = "aux TARGET = STEP(1, 2) auxGAP = TARGET - 1\n";
+    let problem = only_problem(text);
     assert!(
-        only_problem(text).starts_with("`auxGAP` (line 1) may be the keyword `aux` glued to `GAP`")
+        problem.starts_with("error: `auxGAP` may be the keyword `aux` glued to `GAP`")
+            && problem.contains("--> pasted.txt:1:25\n"),
+        "{problem}"
     );
     // A keyword before it and nothing against it: a name of its own.
     assert!(rebuilt("const initValue = 5\n").contains("const initValue = 5\n"));
