@@ -73,6 +73,9 @@ pub struct RunRequest {
     pub vars: Option<Vec<String>>,
 }
 
+/// More adaptive steps than this per dt, on average, ask whether the model is stiff.
+const STIFF_STEPS_PER_DT: f64 = 10.0;
+
 /// A failure together with the listing it is reported against.
 #[derive(Debug)]
 pub struct Failed {
@@ -445,6 +448,38 @@ impl Session {
                 _ => None,
             },
         })
+    }
+
+    /// A warning after an rk45 run whose steps say the model is stiff, naming the method to
+    /// try as `asked_for` (how the caller's user asks for ros23: `--method ros23`).
+    pub fn stiffness_warning(
+        &self,
+        request: &RunRequest,
+        stats: &Stats,
+        asked_for: &str,
+    ) -> Option<String> {
+        let settings = self.settings(request).ok()?;
+        if settings.method != Method::Rk45 {
+            return None;
+        }
+        let per_dt = stats.steps as f64 / (settings.span() / settings.dt).round().max(1.0);
+        // Many steps alone may be a coarse grid over an oscillation, or a fast start that soon
+        // dies out; the model is stiff where many of the steps sat at the edge of rk45's
+        // stability. Hairer's test finds a bit over half of them so on a mode that sets every
+        // step (X' = -1e4 (X - COS(TIME)): 0.55 to 0.6, 0.48 at TIME = 1e9).
+        if per_dt <= STIFF_STEPS_PER_DT || stats.held <= stats.steps / 3 {
+            return None;
+        }
+        let from = stats.stiff_from.map_or(String::new(), |time| {
+            format!(
+                ", the model turning stiff at TIME = {}",
+                output::analysis::significant(time)
+            )
+        });
+        Some(format!(
+            "warning: rk45 took {} steps, {per_dt:.0} per dt: the model is stiff ({} of them were held at the edge of its stability, not by its accuracy{from}); the implicit {asked_for}, with error control too, may take far fewer steps (see `stockflow linearize`)",
+            stats.steps, stats.held,
+        ))
     }
 
     /// Runs into an in-memory table.

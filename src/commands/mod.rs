@@ -600,9 +600,6 @@ pub(crate) fn progress_bar() -> impl FnMut(u64, u64) -> bool {
     }
 }
 
-/// More adaptive steps than this per dt, on average, ask whether the model is stiff.
-const STIFF_STEPS_PER_DT: f64 = 10.0;
-
 pub(crate) fn report_stats(
     wanted: bool,
     session: &Session,
@@ -610,28 +607,10 @@ pub(crate) fn report_stats(
     stats: Stats,
     started: std::time::Instant,
 ) -> Outcome {
-    let settings = session.settings(request).ok();
-    if let Some(s) = &settings
-        && s.method == Method::Rk45
-    {
-        let per_dt = stats.steps as f64 / (s.span() / s.dt).round().max(1.0);
-        // Many steps alone may be a coarse grid over an oscillation, or a fast start that
-        // soon dies out; the model is stiff where many of the steps sat at the edge of
-        // rk45's stability. Hairer's test finds a bit over half of them so on a mode that
-        // sets every step (X' = -1e4 (X - COS(TIME)): 0.55 to 0.6, 0.48 at TIME = 1e9).
-        if per_dt > STIFF_STEPS_PER_DT && stats.held > stats.steps / 3 {
-            let from = stats.stiff_from.map_or(String::new(), |time| {
-                format!(
-                    ", the model turning stiff at TIME = {}",
-                    stockflow::output::analysis::significant(time)
-                )
-            });
-            print_stderr(&format!(
-                "warning: rk45 took {} steps, {per_dt:.0} per dt: the model is stiff ({} of them were held at the edge of its stability, not by its accuracy{from}); the implicit `--method ros23`, with error control too, may take far fewer steps (see `stockflow linearize`)\n",
-                stats.steps, stats.held,
-            ));
-        }
+    if let Some(warning) = session.stiffness_warning(request, &stats, "`--method ros23`") {
+        print_stderr(&format!("{warning}\n"));
     }
+    let settings = session.settings(request).ok();
     if wanted {
         let method = settings.as_ref().map(|s| s.method);
         // rk45's held steps say how much of its work stability made.

@@ -255,6 +255,13 @@ impl Repl {
                     stats.steps,
                     table.rows.len()
                 );
+                if let Some(warning) =
+                    self.session
+                        .stiffness_warning(&request, &stats, "`run method=ros23`")
+                {
+                    out += &warning;
+                    out.push('\n');
+                }
                 self.last = Some(table);
                 Reply::ok(out)
             }
