@@ -1,5 +1,7 @@
 //! The arithmetic of the builtins that have rules of their own (signs, remainders, events).
 
+use std::cell::Cell;
+
 /// -1, 0 or 1; SIGN(0) = 0 (unlike `f64::signum`).
 pub fn sign(x: f64) -> f64 {
     if x > 0.0 {
@@ -60,10 +62,17 @@ impl Spacing {
     /// The i-th point.
     #[inline]
     pub fn at(&self, i: f64) -> f64 {
+        let [point] = self.points([i]);
+        point
+    }
+
+    /// The points of several indices, with one dispatch on the kind of spacing.
+    #[inline(always)]
+    pub fn points<const N: usize>(&self, i: [f64; N]) -> [f64; N] {
         match *self {
-            Spacing::Whole { units, per_unit } => (units + i) / per_unit,
-            Spacing::PerUnit { origin, per_unit } => origin + i / per_unit,
-            Spacing::Stepped { origin, step } => origin + i * step,
+            Spacing::Whole { units, per_unit } => i.map(|i| (units + i) / per_unit),
+            Spacing::PerUnit { origin, per_unit } => i.map(|i| origin + i / per_unit),
+            Spacing::Stepped { origin, step } => i.map(|i| origin + i * step),
         }
     }
 }
@@ -131,6 +140,34 @@ pub fn pulse(volume: f64, first: f64, interval: f64, window: Window, dt: f64) ->
     }
 }
 
+/// DERIVN: the `memory.len()`-th backward difference of `x` at step `n` of steps `dt` apart,
+/// remembering this step's differences of every lower order in `memory`. Order k is 0 until
+/// k steps have passed.
+#[inline(always)]
+pub fn backward_difference(x: f64, memory: &[Cell<f64>], n: f64, dt: f64) -> f64 {
+    // The first difference, the usual case, apart: the loop's setup cost 5 instructions a step.
+    if let [previous] = memory {
+        let difference = if n > 0.0 {
+            (x - previous.get()) / dt
+        } else {
+            0.0
+        };
+        previous.set(x);
+        return difference;
+    }
+    let mut difference = x;
+    for (k, previous) in memory.iter().enumerate() {
+        let next = if n > k as f64 {
+            (difference - previous.get()) / dt
+        } else {
+            0.0
+        };
+        previous.set(difference);
+        difference = next;
+    }
+    difference
+}
+
 /// How many values a pulse train remembers between steps (`pulse_train`).
 pub const PULSE_MEMORY: usize = 4;
 
@@ -141,7 +178,8 @@ pub const PULSE_MEMORY: usize = 4;
 /// the same: a span is looked for only once it has stayed `STEADY_STEPS`, or had one, so that
 /// a train whose arguments move with time does not look for one at every step and never use
 /// it. The memory starts as zeros, which hold no step but one of no width. It returns what
-/// `pulse` does, bit for bit.
+/// `pulse` does, bit for bit; so does any memory it left, whatever run it came from, since a
+/// span is the train's alone (its events do not depend on the run's steps).
 // Inlined into the step loop, with the finding of spans kept out of line: calling out for
 // the count made a train that counts at every step cost 11 instructions a step more.
 #[inline(always)]
@@ -151,10 +189,10 @@ pub fn pulse_train(
     interval: f64,
     window: Window,
     dt: f64,
-    quiet: &mut [f64; PULSE_MEMORY],
+    quiet: &[Cell<f64>; PULSE_MEMORY],
 ) -> f64 {
     let Window { from: lo, to: hi } = window;
-    let [quiet_first, quiet_interval, from, to] = *quiet;
+    let [quiet_first, quiet_interval, from, to] = quiet.each_ref().map(Cell::get);
     let same_train = first == quiet_first && interval == quiet_interval;
     if same_train && from <= lo && hi <= to {
         return 0.0;
@@ -170,7 +208,10 @@ pub fn pulse_train(
     } else {
         0.0
     };
-    *quiet = span.unwrap_or([first, interval, f64::NAN, stayed]);
+    let remembered = span.unwrap_or([first, interval, f64::NAN, stayed]);
+    for (cell, value) in quiet.iter().zip(remembered) {
+        cell.set(value);
+    }
     pulse(volume(), first, interval, window, dt)
 }
 
@@ -414,6 +455,20 @@ mod tests {
         assert_eq!(pulse(1.0, 0.0, 0.25, around(1.0, 1.0), 1.0), 4.0);
     }
 
+    fn cells(quiet: &mut [f64; PULSE_MEMORY]) -> &[Cell<f64>; PULSE_MEMORY] {
+        Cell::from_mut(quiet).as_array_of_cells()
+    }
+
+    #[test]
+    fn second_difference_of_a_square_is_two() {
+        let mut memory = [0.0; 2];
+        let memory = Cell::from_mut(&mut memory[..]).as_slice_of_cells();
+        let d: Vec<f64> = (0..5u32)
+            .map(|n| backward_difference(f64::from(n * n), memory, f64::from(n), 1.0))
+            .collect();
+        assert_eq!(d, vec![0.0, 0.0, 2.0, 2.0, 2.0]);
+    }
+
     /// A run of `pulse_train` over the grid `start + n*dt`, against `pulse` bit for bit; how
     /// many steps it counted events at.
     fn train_against_pulse(first: f64, interval: f64, start: f64, dt: f64, steps: u64) -> u64 {
@@ -425,7 +480,14 @@ mod tests {
                 counted += 1;
                 0.7
             };
-            let train = pulse_train(volume, first, interval, around(time, dt), dt, &mut quiet);
+            let train = pulse_train(
+                volume,
+                first,
+                interval,
+                around(time, dt),
+                dt,
+                cells(&mut quiet),
+            );
             let plain = pulse(0.7, first, interval, around(time, dt), dt);
             assert_eq!(
                 train.to_bits(),
@@ -570,7 +632,7 @@ mod tests {
         // Events at 0, 1, 2, ...: the span after 2 does not hold the step [1.75, 2.25).
         let mut quiet = quiet_span(0.0, 1.0, 2.5).expect("a span");
         assert_eq!(
-            pulse_train(|| 1.0, 0.0, 1.0, around(2.0, 0.5), 0.5, &mut quiet),
+            pulse_train(|| 1.0, 0.0, 1.0, around(2.0, 0.5), 0.5, cells(&mut quiet)),
             2.0
         );
     }
@@ -583,7 +645,14 @@ mod tests {
         for (first, interval) in [(0.3, 1.0), (0.0, 0.4)] {
             let mut quiet = span;
             assert_eq!(
-                pulse_train(|| 1.0, first, interval, around(2.5, 0.5), 0.5, &mut quiet),
+                pulse_train(
+                    || 1.0,
+                    first,
+                    interval,
+                    around(2.5, 0.5),
+                    0.5,
+                    cells(&mut quiet)
+                ),
                 2.0
             );
         }
@@ -599,7 +668,7 @@ mod tests {
                 160.0,
                 around(f64::from(n) * 0.01, 0.01),
                 0.01,
-                &mut quiet,
+                cells(&mut quiet),
             );
             quiet
         };
@@ -620,7 +689,7 @@ mod tests {
     fn pulse_train_memory_of_zeros_holds_no_step() {
         let mut quiet = [0.0; PULSE_MEMORY];
         assert_eq!(
-            pulse_train(|| 1.0, 0.0, 0.0, around(0.0, 1.0), 1.0, &mut quiet),
+            pulse_train(|| 1.0, 0.0, 0.0, around(0.0, 1.0), 1.0, cells(&mut quiet)),
             1.0
         );
     }

@@ -6,10 +6,14 @@
 //! registers, and a slot operand is a plain load with no dispatch.
 
 use super::slots::{Checked, Reach};
-use super::{Arg, Commit, Constants, EDGE_SLOT, Node, Op, OpKind, Slot, TIME_SLOT};
+use super::{
+    Arg, Commit, Constants, DT_SLOT, EDGE_SLOT, Node, Op, OpKind, STEP_NUMBER_SLOT, Slot,
+    TIME_SLOT, WINDOW_START_SLOT,
+};
 use crate::builtins;
 use crate::builtins::graph::Table;
 use crate::model::VarId;
+use std::cell::Cell;
 
 /// A compiled expression and the reach it was compiled for. Its function loads slots
 /// without checking them: `call` checks the reach first, and code that checked a reach
@@ -125,12 +129,10 @@ pub enum CompiledKind {
         volume: Code,
         first: Code,
         interval: Code,
-        memory: usize,
     },
     Derivn {
         arg: Code,
         order: usize,
-        memory: usize,
     },
     Noise {
         normal: bool,
@@ -193,17 +195,14 @@ pub fn compile_op(tree: &Tree, op: &Op) -> CompiledOp {
             volume,
             first,
             interval,
-            memory,
         } => CompiledKind::Pulse {
             volume: c(volume),
             first: c(first),
             interval: c(interval),
-            memory: memory as usize,
         },
-        OpKind::Derivn { arg, order, memory } => CompiledKind::Derivn {
+        OpKind::Derivn { arg, order } => CompiledKind::Derivn {
             arg: c(arg),
             order: order as usize,
-            memory: memory as usize,
         },
         OpKind::Noise {
             normal,
@@ -240,6 +239,88 @@ pub fn compile_op(tree: &Tree, op: &Op) -> CompiledOp {
         target: op.target as usize,
         var: op.var,
         kind,
+    }
+}
+
+/// PULSE or DERIVN as a closure that keeps its memory, for the step loop to call among the
+/// auxiliaries, with its arguments in their cheapest forms: it reads the step's window and
+/// number from their slots. Each closure holds a memory of its own, and so needs none reset
+/// between runs: DERIVN reads its differences only from step 1 on, after step 0 wrote them,
+/// and PULSE's span is its train's alone (`builtins::pulse_train`).
+pub fn hidden_closure(tree: &Tree, kind: &OpKind) -> Closure {
+    match *kind {
+        OpKind::Pulse {
+            volume,
+            first,
+            interval,
+        } => with_pair(tree, first, interval, Train(compile(tree, volume))),
+        OpKind::Derivn { arg, order } => with_operand(tree, arg, Differences(order as usize)),
+        _ => unreachable!("only PULSE and DERIVN keep their memory in a closure"),
+    }
+}
+
+/// The slots a hidden closure reads the step from.
+fn step_reach() -> Reach {
+    let slots = [WINDOW_START_SLOT, EDGE_SLOT, DT_SLOT, STEP_NUMBER_SLOT];
+    Reach::of(slots.map(|slot| slot as usize))
+}
+
+/// PULSE with its volume, computed only at a step with an event.
+struct Train(Code);
+
+impl Pair for Train {
+    fn apply<A: Fetch, B: Fetch>(self, first: A, interval: B) -> Closure {
+        let Train(volume) = self;
+        let reach = step_reach()
+            .join(volume.reach())
+            .join(first.reach())
+            .join(interval.reach());
+        let quiet = Cell::new([0.0; builtins::PULSE_MEMORY]);
+        // SAFETY: the closure loads its operands' slots and the step's, all in `reach`.
+        unsafe {
+            Closure::new(reach, move |v| {
+                let window = builtins::Window {
+                    from: v.load(WINDOW_START_SLOT as usize),
+                    to: v.load(EDGE_SLOT as usize),
+                };
+                builtins::pulse_train(
+                    || volume.eval_checked(v),
+                    first.get(v),
+                    interval.get(v),
+                    window,
+                    v.load(DT_SLOT as usize),
+                    quiet.as_array_of_cells(),
+                )
+            })
+        }
+    }
+}
+
+/// DERIVN of this order.
+struct Differences(usize);
+
+impl Operand<Closure> for Differences {
+    fn apply<A: Fetch>(self, x: A) -> Closure {
+        // The first difference, the usual case, with a memory of a length the closure knows.
+        match self.0 {
+            1 => differences(x, [Cell::new(0.0)]),
+            order => differences(x, (0..order).map(|_| Cell::new(0.0)).collect::<Box<_>>()),
+        }
+    }
+}
+
+fn differences<A: Fetch, M: AsRef<[Cell<f64>]> + 'static>(x: A, memory: M) -> Closure {
+    let reach = step_reach().join(x.reach());
+    // SAFETY: the closure loads its operand's slots and the step's, all in `reach`.
+    unsafe {
+        Closure::new(reach, move |v| {
+            builtins::backward_difference(
+                x.get(v),
+                memory.as_ref(),
+                v.load(STEP_NUMBER_SLOT as usize),
+                v.load(DT_SLOT as usize),
+            )
+        })
     }
 }
 

@@ -3,8 +3,8 @@
 use super::compile::{Tree, compile};
 use super::inline::{Inlined, Programs, inline};
 use super::*;
+use crate::builtins::Builtin;
 use crate::builtins::graph::Table;
-use crate::builtins::{self, Builtin};
 use crate::diagnostic::Diagnostic;
 use crate::model::{Expr, Model, Ref, Reserved, VarKind};
 use crate::syntax::ast::{BinaryOp, UnaryOp};
@@ -370,7 +370,7 @@ fn override_of_level(model: &Model, r: Ref, of: &impl Fn(VarId) -> Option<f64>) 
 
 fn layout(model: &Model) -> Layout {
     let mut var_slot = vec![0; model.vars.len()];
-    let mut next = EDGE_SLOT + 1;
+    let mut next = STEP_NUMBER_SLOT + 1;
     let mut first_level = 0;
     for kind in [VarKind::Const, VarKind::Level, VarKind::Aux] {
         if kind == VarKind::Level {
@@ -540,9 +540,7 @@ impl Lowerer<'_> {
         let mut errors = Vec::new();
         for hidden in &self.model.hidden {
             let (len, steps) = match hidden.function {
-                Builtin::Derivn => (hidden.order, 0),
                 Builtin::Previous | Builtin::Initial => (1, 0),
-                Builtin::Pulse => (builtins::PULSE_MEMORY as u32, 0),
                 Builtin::DelayPpl => match self.pipeline_steps(hidden, dt) {
                     Ok(steps) => {
                         let steps = steps.min(run_steps + 1);
@@ -676,13 +674,11 @@ impl Lowerer<'_> {
                     Builtin::Derivn => OpKind::Derivn {
                         arg: args[0],
                         order: hidden.order,
-                        memory: offset,
                     },
                     Builtin::Pulse => OpKind::Pulse {
                         volume: args[0],
                         first: args[1],
                         interval: args[2],
-                        memory: offset,
                     },
                     Builtin::Random | Builtin::Normal => OpKind::Noise {
                         normal: hidden.function == Builtin::Normal,

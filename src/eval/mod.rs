@@ -189,18 +189,17 @@ pub struct Op {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum OpKind {
     Eval(Arg),
-    /// `memory` is the offset of the train's quiet span (`builtins::pulse_train`).
+    /// Its memory, the train's quiet span (`builtins::pulse_train`), is its closure's
+    /// (`compile::hidden_closure`).
     Pulse {
         volume: Arg,
         first: Arg,
         interval: Arg,
-        memory: u32,
     },
-    /// `memory` is the offset of this call's `order` remembered differences.
+    /// Its memory, the `order` differences of the step before, is its closure's.
     Derivn {
         arg: Arg,
         order: u32,
-        memory: u32,
     },
     /// RANDOM (uniform on [a, b)) or NORMAL (mean a, deviation b); `call` numbers the stream.
     Noise {
@@ -248,6 +247,15 @@ impl OpKind {
         !matches!(self, OpKind::Eval(_))
     }
 
+    /// Whether the op runs as a closure among the auxiliaries' (keeping any memory of its
+    /// own), rather than apart with its memory in the simulation's history.
+    pub fn is_closure(&self) -> bool {
+        matches!(
+            self,
+            OpKind::Eval(_) | OpKind::Pulse { .. } | OpKind::Derivn { .. }
+        )
+    }
+
     /// The expressions the op evaluates.
     pub fn args(&self) -> impl Iterator<Item = Arg> {
         let (a, b, c) = match *self {
@@ -281,8 +289,9 @@ impl Commit {
 /// Where each kind of value lives in the slot vector.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Layout {
-    /// Slot 0 is TIME; then DT, STARTTIME, STOPTIME, the edge of the step's window, the
-    /// consts, levels, auxiliaries, hidden states, and last the pool of literal constants.
+    /// Slot 0 is TIME; then DT, STARTTIME, STOPTIME, the ends of the step's window, the
+    /// step's number, the consts, levels, auxiliaries, hidden states, and last the pool of
+    /// literal constants.
     pub var_slot: Vec<Slot>,
     pub first_level: usize,
     pub level_count: usize,
@@ -296,3 +305,7 @@ pub const STOP_SLOT: Slot = 3;
 /// The end of the current step's window (`builtins::Window`), which STEP compares its time
 /// with: set with TIME, from the step's number where TIME is on the grid.
 pub const EDGE_SLOT: Slot = 4;
+/// The start of the current step's window, where PULSE counts its events from.
+pub const WINDOW_START_SLOT: Slot = 5;
+/// The current step's number on the grid, which DERIVN's differences count from.
+pub const STEP_NUMBER_SLOT: Slot = 6;

@@ -1,14 +1,12 @@
 //! The once-per-step hidden states: what each returns at a step, and what it records after.
 
 use super::run::{Phase, Simulation};
-use super::settings::TimeGrid;
-use crate::builtins::{self, noise};
+use crate::builtins::noise;
 use crate::eval::compile::{CompiledCommit, CompiledKind};
 
 /// What hidden states read and keep besides the slot vector.
 pub(super) struct Memory<'a> {
     pub history: &'a mut [f64],
-    pub grid: TimeGrid,
     /// The run's noise seed.
     pub seed: u64,
 }
@@ -25,30 +23,8 @@ impl Memory<'_> {
             Phase::Stage => unreachable!("hidden states are held in this phase"),
         };
         match kind {
-            CompiledKind::Eval(code) => code.eval(values),
-            CompiledKind::Pulse {
-                volume,
-                first,
-                interval,
-                memory,
-            } => builtins::pulse_train(
-                || volume.eval(values),
-                first.eval(values),
-                interval.eval(values),
-                self.grid.window(n),
-                self.grid.dt,
-                self.history[*memory..][..builtins::PULSE_MEMORY]
-                    .as_mut_array()
-                    .expect("a pulse train's memory"),
-            ),
-            CompiledKind::Derivn { arg, order, memory } => {
-                let x = arg.eval(values);
-                let memory = &mut self.history[*memory..][..*order];
-                if starting {
-                    backward_difference(x, memory, n, self.grid.dt)
-                } else {
-                    0.0
-                }
+            CompiledKind::Eval(_) | CompiledKind::Pulse { .. } | CompiledKind::Derivn { .. } => {
+                unreachable!("the step loop calls these as closures (`OpKind::is_closure`)")
             }
             CompiledKind::Noise {
                 normal,
@@ -130,41 +106,5 @@ impl Simulation<'_> {
                 }
             }
         }
-    }
-}
-
-/// The `memory.len()`-th backward difference of `x` at step `n`, remembering this step's
-/// differences of every lower order in `memory`. Order k is 0 until k steps have passed.
-fn backward_difference(x: f64, memory: &mut [f64], n: u64, dt: f64) -> f64 {
-    // The first difference, the usual case, apart: the loop's setup cost 5 instructions a step.
-    if let [previous] = memory {
-        let difference = if n > 0 { (x - *previous) / dt } else { 0.0 };
-        *previous = x;
-        return difference;
-    }
-    let mut difference = x;
-    for (k, previous) in memory.iter_mut().enumerate() {
-        let next = if n > k as u64 {
-            (difference - *previous) / dt
-        } else {
-            0.0
-        };
-        *previous = difference;
-        difference = next;
-    }
-    difference
-}
-
-#[cfg(test)]
-mod tests {
-    use super::backward_difference;
-
-    #[test]
-    fn second_difference_of_a_square_is_two() {
-        let mut memory = [0.0; 2];
-        let d: Vec<f64> = (0..5u64)
-            .map(|n| backward_difference((n * n) as f64, &mut memory, n, 1.0))
-            .collect();
-        assert_eq!(d, vec![0.0, 0.0, 2.0, 2.0, 2.0]);
     }
 }

@@ -7,10 +7,12 @@ use super::integrate::{SlotRates, Stages};
 use super::settings::{RunSettings, TimeGrid};
 use crate::eval::compile::{
     Closure, Code, CompiledCommit, CompiledKind, CompiledOp, Scratch, Tree, compile,
-    compile_commit, compile_equation, compile_op,
+    compile_commit, compile_equation, compile_op, hidden_closure,
 };
 use crate::eval::slots::Reach;
-use crate::eval::{EDGE_SLOT, Lowered, Op, OpKind, Slot, TIME_SLOT};
+use crate::eval::{
+    EDGE_SLOT, Lowered, Op, OpKind, STEP_NUMBER_SLOT, Slot, TIME_SLOT, WINDOW_START_SLOT,
+};
 use crate::model::{Method, VarId};
 use crate::output::Sink;
 use std::io;
@@ -182,6 +184,17 @@ impl Program {
     }
 }
 
+impl Program {
+    pub(super) fn block(&self, which: Ops) -> &Block {
+        match which {
+            Ops::Init => &self.init,
+            Ops::Step => &self.step,
+            Ops::Output => &self.output,
+            Ops::Stage => &self.stage,
+        }
+    }
+}
+
 /// A program's ops, and the form the loop runs them in: runs of auxiliaries as bare closures
 /// between the once-per-step states, so that an auxiliary costs one call and one store.
 pub(super) struct Block {
@@ -259,16 +272,18 @@ impl Block {
     /// The block that runs `runs`, which computes what `defines` says.
     fn new(tree: &Tree, runs: &[Op], defines: &[Op], scratch: &mut Scratch) -> Block {
         let mut segments = Vec::new();
-        for run in runs.chunk_by(|a, b| a.kind.once_per_step() == b.kind.once_per_step()) {
-            if run[0].kind.once_per_step() {
+        for run in runs.chunk_by(|a, b| a.kind.is_closure() == b.kind.is_closure()) {
+            if !run[0].kind.is_closure() {
                 let ops = run.iter().map(|op| compile_op(tree, op)).collect();
                 segments.push(Segment::Hidden(ops));
                 continue;
             }
             let mut equations = Vec::new();
             for op in run {
-                if let OpKind::Eval(a) = op.kind {
-                    compile_equation(tree, a, op.target as usize, scratch, &mut equations);
+                let target = op.target as usize;
+                match op.kind {
+                    OpKind::Eval(a) => compile_equation(tree, a, target, scratch, &mut equations),
+                    ref kind => equations.push((target, hidden_closure(tree, kind))),
                 }
             }
             segments.push(Segment::Evals(Evals::new(equations)));
@@ -439,10 +454,16 @@ impl<'p> Simulation<'p> {
         self.run_ops(Ops::Init, Phase::Init)
     }
 
-    /// TIME at step `n` and the end of its window, half a step on.
+    /// TIME at step `n`, the ends of its window, half a step either side, and `n` itself.
+    // Inlined into the step loop: out of line, it cost 18 instructions a step more.
+    #[inline(always)]
     pub(super) fn set_time(&mut self, n: u64) {
-        self.values[TIME_SLOT as usize] = self.grid.at(n as f64);
-        self.values[EDGE_SLOT as usize] = self.grid.at(n as f64 + 0.5);
+        let (time, window) = self.grid.step_times(n);
+        let clock = &mut self.values[..=STEP_NUMBER_SLOT as usize];
+        clock[TIME_SLOT as usize] = time;
+        clock[WINDOW_START_SLOT as usize] = window.from;
+        clock[EDGE_SLOT as usize] = window.to;
+        clock[STEP_NUMBER_SLOT as usize] = n as f64;
     }
 
     /// TIME at an integrator stage inside the current step. The window stays the step's,
@@ -463,39 +484,41 @@ impl<'p> Simulation<'p> {
         sink.row(self.time(), &self.row)
     }
 
+    // Inlined into the step loops, with what is rarely run kept out of line: called, it cost
+    // 30 instructions a step.
+    #[inline(always)]
     pub(super) fn run_ops(&mut self, which: Ops, phase: Phase) -> Result<(), RunError> {
-        let block = match which {
-            Ops::Init => &self.program.init,
-            Ops::Step => &self.program.step,
-            Ops::Output => &self.program.output,
-            Ops::Stage => &self.program.stage,
+        let block = self.program.block(which);
+        // A block of closures alone, the usual case, runs without the setup of the states
+        // that keep their memory in the history: it cost 50 instructions a step.
+        let flaws = match block.segments.as_slice() {
+            [Segment::Evals(evals)] => evals.run(&mut self.values),
+            segments => run_segments(
+                segments,
+                &mut self.values,
+                &mut self.history,
+                self.seed,
+                phase,
+            ),
         };
-        let mut memory = Memory {
-            history: &mut self.history,
-            grid: self.grid,
-            seed: self.seed,
-        };
-        let mut flaws = Flaws::NONE;
-        for segment in &block.segments {
-            match segment {
-                Segment::Evals(evals) => flaws = flaws.join(evals.run(&mut self.values)),
-                // A hidden state is checked where it is used: it may sit in an IF branch
-                // that is not taken (IF(X > 0, DERIVN(LN(X), 1), 0)).
-                Segment::Hidden(ops) => {
-                    for op in ops {
-                        self.values[op.target] = memory.value(&op.kind, phase, &self.values);
-                    }
-                }
-            }
-        }
         // Checked once for the whole program rather than with a branch per op.
         if !flaws.any() {
             return Ok(());
         }
+        self.find_flaw(which)
+    }
+
+    /// The auxiliary of a block that is not finite, if any.
+    #[cold]
+    #[inline(never)]
+    fn find_flaw(&mut self, which: Ops) -> Result<(), RunError> {
+        let block = self.program.block(which);
         // The loop did not write the auxiliaries it folded into their readers, so the
         // auxiliaries are computed again, each on its own and in order: they are pure, so
         // they take the values the loop made, and the first that is not finite failed. If
-        // none is, what the loop saw was a STEP's height before the step.
+        // none is, what the loop saw was a STEP's height before the step, or a PULSE or
+        // DERIVN in an IF branch not taken (IF(X > 0, DERIVN(LN(X), 1), 0)): hidden states
+        // are checked where they are used.
         eval_each(&block.ops, &mut self.values).map_err(|e| self.failed(e))
     }
 
@@ -512,6 +535,31 @@ impl<'p> Simulation<'p> {
             value,
         }
     }
+}
+
+/// Runs a block's segments in order; a `Flaws` of what the closures computed.
+#[inline(never)]
+fn run_segments(
+    segments: &[Segment],
+    values: &mut [f64],
+    history: &mut [f64],
+    seed: u64,
+    phase: Phase,
+) -> Flaws {
+    let mut memory = Memory { history, seed };
+    let mut flaws = Flaws::NONE;
+    for segment in segments {
+        match segment {
+            Segment::Evals(evals) => flaws = flaws.join(evals.run(values)),
+            // A hidden state is checked where it is used, as above.
+            Segment::Hidden(ops) => {
+                for op in ops {
+                    values[op.target] = memory.value(&op.kind, phase, values);
+                }
+            }
+        }
+    }
+    flaws
 }
 
 /// Computes the auxiliaries among `ops` in order, each on its own: the first that is not

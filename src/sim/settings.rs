@@ -255,14 +255,14 @@ impl TimeGrid {
         }
     }
 
-    /// The window of step `n` (`builtins::Window`): its ends are the times at `n ∓ 1/2`,
-    /// computed as TIME is, so that step `n`'s `to` and step `n + 1`'s `from` are one value.
-    pub fn window(&self, n: u64) -> Window {
+    /// TIME at step `n` and the step's window (`builtins::Window`), whose ends are the times
+    /// at `n ∓ 1/2`, computed as TIME is, so that step `n`'s `to` and step `n + 1`'s `from`
+    /// are one value.
+    #[inline(always)]
+    pub fn step_times(&self, n: u64) -> (f64, Window) {
         let n = n as f64;
-        Window {
-            from: self.at(n - 0.5),
-            to: self.at(n + 0.5),
-        }
+        let [from, time, to] = self.spacing.points([n - 0.5, n, n + 0.5]);
+        (time, Window { from, to })
     }
 
     /// The time at step `n` (fractional `n` for integrator stages).
@@ -344,7 +344,7 @@ mod tests {
         ] {
             let grid = settings(start, start + 1000.0 * dt, dt, dt).grid().unwrap();
             for n in 0..1000 {
-                let (window, time) = (grid.window(n), grid.at(n as f64));
+                let (time, window) = grid.step_times(n);
                 assert!(window.from < time && time < window.to, "{start} {dt} {n}");
                 let half = |d: f64| (d - dt / 2.0).abs() <= 1e-9 * dt;
                 assert!(
