@@ -22,6 +22,7 @@ impl Stages {
 
 impl Simulation<'_> {
     /// Advances the levels from step `n` to `n + 1`; the auxiliaries of step `n` are current.
+    #[inline(always)]
     pub(super) fn advance(&mut self, n: u64) -> Result<(), RunError> {
         let levels = self.program.first_level..self.program.first_level + self.program.level_count;
         if self.method == Method::Euler && self.program.euler_in_place {
@@ -119,6 +120,7 @@ impl Simulation<'_> {
         }
     }
 
+    #[inline(always)]
     pub(super) fn rates(&mut self, into: usize) -> Result<(), RunError> {
         self.evaluations += 1;
         let k = &mut self.stages.k[into];
@@ -134,6 +136,13 @@ impl Simulation<'_> {
         if finite {
             return Ok(());
         }
+        self.name_failed_rate(into)
+    }
+
+    /// The error for the rates in `k[into]`, of which one is not finite.
+    #[cold]
+    #[inline(never)]
+    fn name_failed_rate(&mut self, into: usize) -> Result<(), RunError> {
         // A rate that an auxiliary was folded into fails as that auxiliary. The levels have
         // not moved since the step or stage computed the others, so the auxiliary, a copy of
         // a level or reading none, has the values it had then.
@@ -152,6 +161,7 @@ impl Simulation<'_> {
     /// (`SlotRates::in_place`): each level adds its rate in place, with no copy of the rates,
     /// and one check of the new levels finds any rate that was not finite (a finite level
     /// plus a rate that is not finite is not finite either).
+    #[inline(always)]
     fn euler_in_place(&mut self, levels: std::ops::Range<usize>, n: u64) -> Result<(), RunError> {
         self.evaluations += 1;
         let dt = self.grid.dt;
@@ -168,6 +178,16 @@ impl Simulation<'_> {
         if finite {
             return Ok(());
         }
+        self.name_failed_in_place(levels, n)
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn name_failed_in_place(
+        &mut self,
+        levels: std::ops::Range<usize>,
+        n: u64,
+    ) -> Result<(), RunError> {
         self.failed_in_place()?;
         self.check_levels(levels, n + 1)
     }
@@ -273,6 +293,7 @@ impl SlotRates {
     }
 
     /// The rates, in level order, into `out`; whether all are finite (as in `all_finite`).
+    #[inline(always)]
     pub(super) fn gather(&self, values: &[f64], out: &mut [f64]) -> bool {
         let values = self.reach.check(values);
         let mut check = 0.0;
@@ -293,6 +314,7 @@ impl SlotRates {
 
     /// `level += dt * rate` for each level, in place (the caller knows that `in_place`
     /// holds); whether every new level is finite (as in `all_finite`, summed on the way).
+    #[inline(always)]
     pub(super) fn euler(&self, values: &mut [f64], dt: f64) -> bool {
         let mut values = self.reach.check_mut(values);
         let mut check = 0.0;
