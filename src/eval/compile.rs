@@ -798,7 +798,9 @@ fn closure(tree: &Tree, node: &Node) -> Closure {
                 })
             }
         }
-        Node::If(cond, a, b) => if_closure(tree, cond, c(a), c(b)),
+        Node::If(cond, a, b) => {
+            limiter(tree, cond, a, b).unwrap_or_else(|| if_closure(tree, cond, c(a), c(b)))
+        }
         Node::Abs(a) => unary(tree, a, f64::abs),
         Node::Sign(a) => unary(tree, a, builtins::sign),
         Node::Sin(a) => unary(tree, a, f64::sin),
@@ -1026,6 +1028,64 @@ fn if_closure(tree: &Tree, cond: Arg, a: Code, b: Code) -> Closure {
     }
 }
 
+/// `IF(ABS(x) >= L, L*SIGN(x), x)`, or with `>`: a limiter, the saturation that control
+/// models are full of, as one closure that fetches `x` and `L` once and calls nothing for its
+/// branches. It computes what the IF does, NaN included.
+fn limiter(tree: &Tree, cond: Arg, a: Arg, b: Arg) -> Option<Closure> {
+    let node = |arg: Arg| arg.is_node().then(|| tree.nodes[arg.index()]);
+    let (size, limit, strict) = match node(cond)? {
+        Node::Ge(size, limit) => (size, limit, false),
+        Node::Gt(size, limit) => (size, limit, true),
+        _ => return None,
+    };
+    let Node::Abs(x) = node(size)? else {
+        return None;
+    };
+    let sign_of_x = |s: Arg| node(s) == Some(Node::Sign(x));
+    let saturated = match node(a)? {
+        Node::Mul(p, q) => p == limit && sign_of_x(q) || q == limit && sign_of_x(p),
+        // A limit of 1 made `L*SIGN(x)` into `SIGN(x)` (`eval::lower` folds `1*y`).
+        Node::Sign(_) => sign_of_x(a) && tree.constants.value(limit) == Some(1.0),
+        _ => false,
+    };
+    (saturated && b == x).then(|| with_pair(tree, x, limit, Limit { strict }))
+}
+
+/// A limiter over its value and limit; `strict` for `>`.
+struct Limit {
+    strict: bool,
+}
+
+impl Pair for Limit {
+    fn apply<X: Fetch, L: Fetch>(self, x: X, limit: L) -> Closure {
+        fn limit_by<X: Fetch, L: Fetch>(
+            x: X,
+            limit: L,
+            reached: impl Fn(f64, f64) -> bool + 'static,
+        ) -> Closure {
+            let reach = x.reach().join(limit.reach());
+            // SAFETY: the reach covers the value and the limit.
+            unsafe {
+                Closure::new(reach, move |v| {
+                    let (x, limit) = (x.get(v), limit.get(v));
+                    let size = x.abs();
+                    if reached(size, limit) {
+                        limit * builtins::sign(x)
+                    } else if size.is_nan() || limit.is_nan() {
+                        f64::NAN
+                    } else {
+                        x
+                    }
+                })
+            }
+        }
+        match self.strict {
+            true => limit_by(x, limit, |size, limit| size > limit),
+            false => limit_by(x, limit, |size, limit| size >= limit),
+        }
+    }
+}
+
 fn unary(tree: &Tree, a: Arg, op: impl Fn(f64) -> f64 + 'static) -> Closure {
     struct Unary<F>(F);
     impl<F: Fn(f64) -> f64 + 'static> Operand<Closure> for Unary<F> {
@@ -1192,6 +1252,52 @@ mod tests {
             constant_factors,
         ];
         (n, roots)
+    }
+
+    #[test]
+    fn limiters_are_bit_for_bit_the_ifs_they_are_written_as() {
+        // IF(ABS(x) >= L, L*SIGN(x), x) over x in slot 2 and L in slot 4, with `>` too, the
+        // product either way round, and SIGN(x) alone where L is the constant 1 (slot 3).
+        let mut n = Vec::new();
+        let size = add(&mut n, Node::Abs(slot(2)));
+        let sign = add(&mut n, Node::Sign(slot(2)));
+        let limit_sign = add(&mut n, Node::Mul(slot(4), sign));
+        let sign_limit = add(&mut n, Node::Mul(sign, slot(4)));
+        let mut forms = Vec::new();
+        for (limit, saturated) in [(4, limit_sign), (4, sign_limit), (3, sign)] {
+            for cond in [Node::Ge(size, slot(limit)), Node::Gt(size, slot(limit))] {
+                forms.push((add(&mut n, cond), saturated));
+            }
+        }
+        for x in SPECIAL {
+            for limit in SPECIAL {
+                let mut values = [0.0; SLOTS];
+                (values[2], values[3], values[4]) = (x, 1.0, limit);
+                let tree = tree(&n, &values);
+                for &(cond, saturated) in &forms {
+                    let limiter = limiter(&tree, cond, saturated, slot(2)).expect("a limiter");
+                    let written = if_closure(
+                        &tree,
+                        cond,
+                        compile(&tree, saturated),
+                        compile(&tree, slot(2)),
+                    );
+                    assert_eq!(
+                        limiter.call(&values).to_bits(),
+                        written.call(&values).to_bits(),
+                        "x = {x}, L = {limit}, {:?}",
+                        n[cond.index()]
+                    );
+                }
+            }
+        }
+        // Not a limiter: the other branch, or a sign of something else.
+        let other = add(&mut n, Node::Sign(slot(5)));
+        let values = [0.0; SLOTS];
+        let tree = tree(&n, &values);
+        let (cond, saturated) = forms[0];
+        assert!(limiter(&tree, cond, saturated, slot(5)).is_none());
+        assert!(limiter(&tree, cond, other, slot(2)).is_none());
     }
 
     #[test]
