@@ -224,10 +224,22 @@ impl Simulation<'_> {
     }
 
     /// Checks the levels just computed for step `n`; the loop sets TIME to step `n` itself.
+    #[inline(always)]
     fn check_levels(&mut self, levels: std::ops::Range<usize>, n: u64) -> Result<(), RunError> {
         if all_finite(&self.values[levels.clone()]) {
             return Ok(());
         }
+        self.name_failed_level(levels, n)
+    }
+
+    /// The error for the first of the levels just computed for step `n` that is not finite.
+    #[cold]
+    #[inline(never)]
+    fn name_failed_level(
+        &mut self,
+        levels: std::ops::Range<usize>,
+        n: u64,
+    ) -> Result<(), RunError> {
         for (i, slot) in levels.enumerate() {
             let value = self.values[slot];
             if !value.is_finite() {
