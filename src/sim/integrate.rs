@@ -188,16 +188,6 @@ impl Simulation<'_> {
         if finite {
             return Ok(());
         }
-        self.name_failed_in_place(levels, n)
-    }
-
-    #[cold]
-    #[inline(never)]
-    fn name_failed_in_place(
-        &mut self,
-        levels: std::ops::Range<usize>,
-        n: u64,
-    ) -> Result<(), RunError> {
         self.failed_in_place()?;
         self.check_levels(levels, n + 1)
     }
@@ -207,6 +197,8 @@ impl Simulation<'_> {
     /// level is checked at every step, the first included. The others read no level, so
     /// that computing them again, with the auxiliaries folded into them, gives the values
     /// the step used.
+    #[cold]
+    #[inline(never)]
     fn failed_in_place(&mut self) -> Result<(), RunError> {
         eval_each(&self.program.into_rates_in_place, &mut self.values)
             .map_err(|e| self.failed(e))?;
