@@ -181,10 +181,11 @@ pub fn compare(
     actual: &Series,
     tolerance: Tolerance,
     vars: Option<&[String]>,
+    time_tolerance: f64,
 ) -> Comparison {
     let mut result = Comparison::default();
     let names: Vec<String> = vars.map_or_else(|| expected.columns.clone(), <[String]>::to_vec);
-    let (pairs, unmatched) = rows_at_the_same_times(&expected.times, &actual.times);
+    let (pairs, unmatched) = rows_at_the_same_times(&expected.times, &actual.times, time_tolerance);
     for (side, times, alone) in [
         ("expected", &expected.times, &unmatched[0]),
         ("actual", &actual.times, &unmatched[1]),
@@ -242,14 +243,21 @@ pub fn compare(
 }
 
 /// The rows of two increasing time columns that stand at the same time (to the default
-/// tolerance), as index pairs, and the indices of each side's rows that have no partner:
-/// a run saved every 0.5 is compared with one saved every 1 at the whole times.
-fn rows_at_the_same_times(a: &[f64], b: &[f64]) -> (Vec<(usize, usize)>, [Vec<usize>; 2]) {
+/// tolerance, or `time_tolerance` apart at most), as index pairs, and the indices of each
+/// side's rows that have no partner: a run saved every 0.5 is compared with one saved every 1
+/// at the whole times, and a tool's times rounded to four decimals (`0.3333`) with ours at
+/// `--time-tolerance 1e-4`.
+fn rows_at_the_same_times(
+    a: &[f64],
+    b: &[f64],
+    time_tolerance: f64,
+) -> (Vec<(usize, usize)>, [Vec<usize>; 2]) {
     // Within a quarter of either side's spacing too: at TIME = 1.7e9 the relative 1e-9 is
     // 1.7, which paired neighbouring rows a time unit apart.
     let spacing = |t: &[f64]| (t.windows(2).map(|w| w[1] - w[0])).fold(f64::INFINITY, f64::min);
     let quarter = spacing(a).min(spacing(b)) / 4.0;
-    let same = |x: f64, y: f64| Tolerance::DEFAULT.equal(x, y) && (x - y).abs() < quarter;
+    let near = |x: f64, y: f64| Tolerance::DEFAULT.equal(x, y) || (x - y).abs() <= time_tolerance;
+    let same = |x: f64, y: f64| near(x, y) && (x - y).abs() < quarter;
     let (mut i, mut j) = (0, 0);
     let mut pairs = Vec::new();
     let mut unmatched = [Vec::new(), Vec::new()];
@@ -335,8 +343,24 @@ mod tests {
 
     #[test]
     fn rows_a_time_unit_apart_are_not_paired_however_late() {
-        let (pairs, unmatched) = rows_at_the_same_times(&[1.7e9, 1.7e9 + 1.0], &[1.7e9 + 1.0]);
+        let (pairs, unmatched) = rows_at_the_same_times(&[1.7e9, 1.7e9 + 1.0], &[1.7e9 + 1.0], 0.0);
         assert_eq!((pairs, unmatched), (vec![(1, 0)], [vec![0], vec![]]));
+    }
+
+    #[test]
+    fn times_rounded_by_another_tool_pair_within_the_time_tolerance() {
+        let ours = [0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0];
+        let rounded = [0.0, 0.3333, 0.6667, 1.0];
+        let (pairs, unmatched) = rows_at_the_same_times(&ours, &rounded, 0.0);
+        assert_eq!((pairs.len(), unmatched[0].len()), (2, 2));
+        let (pairs, unmatched) = rows_at_the_same_times(&ours, &rounded, 1e-4);
+        assert_eq!(
+            (pairs, unmatched),
+            ((0..4).map(|i| (i, i)).collect(), [vec![], vec![]])
+        );
+        // However wide, it pairs no rows further apart than a quarter of the spacing.
+        let (pairs, _) = rows_at_the_same_times(&[0.0, 1.0], &[0.0, 1.3], 10.0);
+        assert_eq!(pairs, vec![(0, 0)]);
     }
 
     #[test]
@@ -347,8 +371,8 @@ mod tests {
         assert!(!t.equal(f64::NAN, 1.0) && !t.equal(1.0, f64::NAN));
         let a = Series::parse("time,x\n0,1\n1,inf\n").unwrap();
         let b = Series::parse("time,x\n0,1\n1,nan\n").unwrap();
-        assert!(compare(&a, &a, t, None).passed());
-        let c = compare(&a, &b, t, None);
+        assert!(compare(&a, &a, t, None, 0.0).passed());
+        let c = compare(&a, &b, t, None, 0.0);
         let d = &c.differences[0];
         assert_eq!(
             (d.max_abs, d.max_rel, d.first_time),
@@ -368,7 +392,7 @@ mod tests {
         // rows at 0.5 and 1.5 are named as unmatched; by position, 1 met 0.5 (error 1).
         let every_half = Series::parse("time,x\n0,0\n0.5,1\n1,2\n1.5,3\n2,4\n").unwrap();
         let every_one = Series::parse("time,x\n0,0\n1,2\n2,4\n").unwrap();
-        let c = compare(&every_half, &every_one, Tolerance::DEFAULT, None);
+        let c = compare(&every_half, &every_one, Tolerance::DEFAULT, None, 0.0);
         assert!(c.differences.is_empty(), "{:?}", c.differences);
         assert_eq!(
             c.problems,
@@ -382,7 +406,7 @@ mod tests {
     fn reports_what_differs_and_where() {
         let a = Series::parse("time,x,y\n0,1,2\n1,2,3\n2,3,4\n").unwrap();
         let b = Series::parse("# comment\ntime,x,y\n0,1,2\n1,2,3.5\n2,3,4.5\n").unwrap();
-        let c = compare(&a, &b, Tolerance::DEFAULT, None);
+        let c = compare(&a, &b, Tolerance::DEFAULT, None, 0.0);
         assert!(c.problems.is_empty());
         assert_eq!(c.differences.len(), 1);
         let d = &c.differences[0];
@@ -391,7 +415,7 @@ mod tests {
             ("y", 0.5, 1.0)
         );
         let short = Series::parse("time,x\n0,1\n").unwrap();
-        let c = compare(&a, &short, Tolerance::DEFAULT, None);
+        let c = compare(&a, &short, Tolerance::DEFAULT, None, 0.0);
         assert!(
             c.problems.iter().any(|p| p
                 .contains("2 expected rows have no row at the same time in the other output (the first at time 1)")),

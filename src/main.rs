@@ -122,6 +122,10 @@ enum Command {
         vars: Option<Vec<String>>,
         #[command(flatten)]
         tolerance: ToleranceArgs,
+        /// Rows whose times differ by at most this are at the same time, for another tool's
+        /// rounded times (default: to 1e-9 relative); never more than a quarter of a step
+        #[arg(long, default_value_t = 0.0, value_parser = parse_tolerance, allow_hyphen_values = true)]
+        time_tolerance: f64,
     },
 }
 
@@ -188,7 +192,14 @@ fn main() -> ExitCode {
                 actual,
                 vars,
                 tolerance,
-            } => compare(&expected, &actual, vars, tolerance.tolerance()),
+                time_tolerance,
+            } => compare(
+                &expected,
+                &actual,
+                vars,
+                tolerance.tolerance(),
+                time_tolerance,
+            ),
         });
     let outcome = match worker.map(|w| w.join()) {
         Ok(Ok(outcome)) => outcome,

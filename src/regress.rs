@@ -153,7 +153,7 @@ pub fn check(model: &Path, tolerance: Tolerance) -> Outcome {
         Err(e) => return Outcome::Broken(e),
     };
     let notes = staleness(&session, &request, &expected);
-    let comparison = compare(&expected, &actual, tolerance, None);
+    let comparison = compare(&expected, &actual, tolerance, None, 0.0);
     if comparison.passed() {
         Outcome::Passed(notes)
     } else {
@@ -253,7 +253,7 @@ fn blessing_changes(session: &Session, previous: &str, csv: &str) -> Vec<String>
             changes.push(format!("columns {what}: {}", names.join(", ")));
         }
     }
-    let moved = compare(&old, &new, Tolerance::DEFAULT, None).differences;
+    let moved = compare(&old, &new, Tolerance::DEFAULT, None, 0.0).differences;
     let shown: Vec<String> = (moved.iter().take(3))
         .map(|d| {
             format!(

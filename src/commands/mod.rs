@@ -425,6 +425,7 @@ pub(crate) fn compare(
     actual: &PathBuf,
     vars: Option<Vec<String>>,
     tolerance: Tolerance,
+    time_tolerance: f64,
 ) -> Outcome {
     let read = |path: &PathBuf| {
         std::fs::read_to_string(path)
@@ -444,7 +445,8 @@ pub(crate) fn compare(
             name,
         ));
     }
-    let comparison = stockflow::compare::compare(&a, &b, tolerance, vars.as_deref());
+    let comparison =
+        stockflow::compare::compare(&a, &b, tolerance, vars.as_deref(), time_tolerance);
     if comparison.passed() {
         return print_stdout("the outputs agree\n");
     }

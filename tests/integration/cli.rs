@@ -126,6 +126,47 @@ fn usage_errors_exit_with_two() {
 }
 
 #[test]
+fn compare_pairs_rounded_times_within_the_time_tolerance() {
+    let dir = tempfile::tempdir().unwrap();
+    let third = "0.3333333333333333";
+    let ours = stockflow(&[
+        "run",
+        "models/exponential_decay.lst",
+        "--dt",
+        third,
+        "--save-every",
+        third,
+    ]);
+    let ours_path = dir.path().join("ours.csv");
+    std::fs::write(&ours_path, &ours.stdout).unwrap();
+    // Another tool's output of the same run, its times rounded to four decimals:
+    // X(t) = 100*exp(-t/4), the closed form, to eight significant digits.
+    let theirs: String = (0..=60)
+        .map(|i| {
+            let t = f64::from(i) / 3.0;
+            format!("{t:.4},{:.8e}\n", 100.0 * (-t / 4.0).exp())
+        })
+        .collect();
+    let theirs_path = dir.path().join("theirs.csv");
+    std::fs::write(&theirs_path, format!("Time,X\n{theirs}")).unwrap();
+    let (ours, theirs) = (ours_path.to_str().unwrap(), theirs_path.to_str().unwrap());
+    let args = ["compare", theirs, ours, "--rtol", "1e-4"];
+    // Without it, only the whole times pair: 40 of each side's rows have no partner.
+    let said = String::from_utf8_lossy(&stockflow(&args).stdout).into_owned();
+    assert!(said.contains("40 expected rows have no row"), "{said}");
+    let out = stockflow(&[&args[..], &["--time-tolerance", "1e-4"]].concat());
+    // RK4 at dt = 1/3 is within 1e-4 of the closed form, a time 3e-5 off included.
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    let out = stockflow(&["compare", theirs, ours, "--time-tolerance", "-1"]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+}
+
+#[test]
 fn a_failed_run_leaves_the_old_output_file_alone() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("out.csv");
