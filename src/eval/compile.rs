@@ -21,16 +21,35 @@ use std::cell::Cell;
 /// vector is checked once however deep the calls go.
 pub struct Closure {
     reach: Reach,
-    f: Box<dyn Fn(Checked) -> f64>,
+    /// The function compiled for the closure's type, called with a pointer to the closure:
+    /// a load and a call, where a `Box<dyn Fn>` loads its vtable's address first.
+    call: unsafe fn(*const (), Checked) -> f64,
+    /// The closure, boxed and owned by this value (`drop` frees it).
+    data: *mut (),
+    drop: unsafe fn(*mut ()),
 }
 
 impl Closure {
     /// # Safety
     /// `f` loads only slots below `reach`.
-    unsafe fn new(reach: Reach, f: impl Fn(Checked) -> f64 + 'static) -> Closure {
+    unsafe fn new<F: Fn(Checked) -> f64 + 'static>(reach: Reach, f: F) -> Closure {
+        /// # Safety
+        /// `data` points to a live `F`.
+        unsafe fn call_as<F: Fn(Checked) -> f64>(data: *const (), v: Checked) -> f64 {
+            // SAFETY: the caller's `data` is the closure's own, alive while it is.
+            unsafe { (*data.cast::<F>())(v) }
+        }
+        /// # Safety
+        /// `data` came from `Box::into_raw` of an `F`, and is not used again.
+        unsafe fn drop_as<F>(data: *mut ()) {
+            // SAFETY: as the caller says.
+            drop(unsafe { Box::from_raw(data.cast::<F>()) });
+        }
         Closure {
             reach,
-            f: Box::new(f),
+            call: call_as::<F>,
+            data: Box::into_raw(Box::new(f)).cast(),
+            drop: drop_as::<F>,
         }
     }
 
@@ -41,14 +60,23 @@ impl Closure {
 
     #[inline(always)]
     pub fn call(&self, values: &[f64]) -> f64 {
-        (self.f)(self.reach.check(values))
+        // SAFETY: the vector is checked against the closure's reach.
+        unsafe { self.call_checked(self.reach.check(values)) }
     }
 
     /// # Safety
     /// `v` was checked against a reach covering `self.reach()`.
     #[inline(always)]
     pub unsafe fn call_checked(&self, v: Checked) -> f64 {
-        (self.f)(v)
+        // SAFETY: `data` is the closure `call` was compiled for, alive as long as `self`.
+        unsafe { (self.call)(self.data, v) }
+    }
+}
+
+impl Drop for Closure {
+    fn drop(&mut self) {
+        // SAFETY: `data` came from `Box::into_raw` in `new`, and this is its one drop.
+        unsafe { (self.drop)(self.data) }
     }
 }
 
