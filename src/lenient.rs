@@ -60,10 +60,19 @@ struct Token {
 }
 
 impl Token {
-    /// The spans of its text before and after byte `cut` of it (the text is ASCII, or has lost
-    /// invisible characters that the spans then cover).
-    fn spans_around(&self, cut: usize) -> (Span, Span) {
-        let at = (self.span.start + cut).min(self.span.end);
+    /// The spans in the pasted `text` of the token's text before and after byte `cut` of it:
+    /// a name or number, ASCII, which the paste may have held with invisible characters.
+    fn spans_around(&self, text: &str, cut: usize) -> (Span, Span) {
+        let pasted = &text[self.span.range()];
+        let mut kept = 0;
+        let at = pasted
+            .char_indices()
+            .find(|&(_, c)| {
+                let here = kept == cut && !is_invisible(c);
+                kept += if is_invisible(c) { 0 } else { c.len_utf8() };
+                here
+            })
+            .map_or(self.span.end, |(i, _)| self.span.start + i);
         (Span::new(self.span.start, at), Span::new(at, self.span.end))
     }
 }
@@ -388,7 +397,7 @@ fn case_changes_at(text: &str, cut: usize) -> bool {
 
 /// `DALFA11DTflow` is `DALFA11DT` followed by `flow` when DALFA11DT is defined, the whole is
 /// not, and the case changes where the keyword starts.
-fn split_glued_keywords(tokens: Vec<Token>, repairs: &mut Vec<Repair>) -> Vec<Token> {
+fn split_glued_keywords(text: &str, tokens: Vec<Token>, repairs: &mut Vec<Repair>) -> Vec<Token> {
     let names = defined(&tokens);
     let mut out = Vec::new();
     for t in tokens {
@@ -416,7 +425,7 @@ fn split_glued_keywords(tokens: Vec<Token>, repairs: &mut Vec<Repair>) -> Vec<To
                         &t.text[cut..]
                     ),
                 });
-                let (name, keyword) = t.spans_around(cut);
+                let (name, keyword) = t.spans_around(text, cut);
                 out.push(Token {
                     text: t.text[..cut].to_string(),
                     span: name,
@@ -442,6 +451,7 @@ fn split_glued_keywords(tokens: Vec<Token>, repairs: &mut Vec<Repair>) -> Vec<To
 /// the text names `GAP` and not `auxGAP`. Otherwise no rule can tell, and it is a problem for
 /// the user to settle rather than a guess.
 fn split_leading_keywords(
+    text: &str,
     tokens: Vec<Token>,
     repairs: &mut Vec<Repair>,
     problems: &mut Vec<Diagnostic>,
@@ -477,7 +487,7 @@ fn split_leading_keywords(
                     line: t.line,
                     what: format!("split `{}` into the keyword `{head}` and `{rest}`", t.text),
                 });
-                let (keyword, name) = t.spans_around(head.len());
+                let (keyword, name) = t.spans_around(text, head.len());
                 out.push(Token {
                     kind: Kind::Keyword,
                     text: head.to_string(),
@@ -511,7 +521,7 @@ fn split_leading_keywords(
 /// `1E1 = ...` is `1` glued to `E1 = ...` when another equation defines `E1` (its init, say):
 /// a number is never defined. Where no equation defines `E1`, the `=` is a comparison with the
 /// number 1e1 (`aux FLAG = 1E2 = X`).
-fn split_exponent_names(tokens: Vec<Token>, repairs: &mut Vec<Repair>) -> Vec<Token> {
+fn split_exponent_names(text: &str, tokens: Vec<Token>, repairs: &mut Vec<Repair>) -> Vec<Token> {
     let names = defined(&tokens);
     let mut out = Vec::new();
     for (i, t) in tokens.iter().enumerate() {
@@ -531,7 +541,7 @@ fn split_exponent_names(tokens: Vec<Token>, repairs: &mut Vec<Repair>) -> Vec<To
             line: t.line,
             what: format!("split `{}` into `{number}` and `{name}`", t.text),
         });
-        let (number_span, name_span) = t.spans_around(cut);
+        let (number_span, name_span) = t.spans_around(text, cut);
         out.push(Token {
             text: number.to_string(),
             span: number_span,
@@ -698,9 +708,9 @@ pub fn fix(text: &str) -> Fixed {
     let mut repairs = Vec::new();
     let tokens = lex(text, &mut repairs);
     let mut problems = Vec::new();
-    let tokens = split_glued_keywords(tokens, &mut repairs);
-    let tokens = split_leading_keywords(tokens, &mut repairs, &mut problems);
-    let tokens = split_exponent_names(tokens, &mut repairs);
+    let tokens = split_glued_keywords(text, tokens, &mut repairs);
+    let tokens = split_leading_keywords(text, tokens, &mut repairs, &mut problems);
+    let tokens = split_exponent_names(text, tokens, &mut repairs);
     let tokens = join_operators(tokens, &mut repairs);
     let found = equations(&tokens, &mut repairs, &mut problems);
     let mut by_name: HashMap<String, Vec<usize>> = HashMap::new();
@@ -770,10 +780,14 @@ pub fn fix(text: &str) -> Fixed {
         // Pointed at the first line a formula could be on, else the first that is not blank.
         let not_blank = |l: &&str| !l.trim().is_empty();
         let first = lines(text).filter(not_blank).find(|l| !is_prose(l, false));
-        let line = first.or_else(|| lines(text).find(not_blank)).unwrap_or("");
-        let at = offset_in(text, line);
+        let span = first
+            .or_else(|| lines(text).find(not_blank))
+            .map_or(Span::default(), |line| {
+                let at = offset_in(text, line);
+                Span::new(at, at + line.len())
+            });
         problems.push(Diagnostic::error(
-            Span::new(at, at + line.len()),
+            span,
             "no equations found: nothing of the form `NAME = expression`",
             "no `NAME =` here or below",
         ));
@@ -901,4 +915,27 @@ pub fn looks_scrambled(text: &str) -> bool {
         .filter(|r| r.what.starts_with("keyword") || r.what.contains("the keyword there was"))
         .count();
     glued || misplaced >= 2
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_split_token_keeps_the_invisible_characters_on_their_side_of_the_cut() {
+        // `K2` + U+200B + `3flow` at byte 4 of the text: `K23` and `flow` split after 3.
+        let text = "X = K2\u{200b}3flow";
+        let token = Token {
+            kind: Kind::Name,
+            text: "K23flow".into(),
+            line: 1,
+            span: Span::new(4, text.len()),
+            spaced: true,
+        };
+        let (name, keyword) = token.spans_around(text, 3);
+        assert_eq!(&text[name.range()], "K2\u{200b}3");
+        assert_eq!(&text[keyword.range()], "flow");
+        let (all, none) = token.spans_around(text, 7);
+        assert_eq!((&text[all.range()], none.range().len()), (&text[4..], 0));
+    }
 }

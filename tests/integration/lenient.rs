@@ -96,6 +96,21 @@ fn a_name_the_paste_lost_is_named_with_its_users() {
 }
 
 #[test]
+fn a_paste_with_no_equations_is_a_problem_at_its_first_line_or_its_start() {
+    for (text, place) in [
+        ("", "pasted.txt:1:1"),
+        ("   \n\n  \n", "pasted.txt:1:1"),
+        ("\nsome words here\n", "pasted.txt:2:1"),
+    ] {
+        let shown = only_problem(text);
+        assert!(
+            shown.starts_with("error: no equations found") && shown.contains(place),
+            "{text:?}: {shown}"
+        );
+    }
+}
+
+#[test]
 fn a_problem_points_at_its_column_in_the_pasted_line_past_invisible_characters() {
     // A zero-width space before the name, and a typeset minus: each one character in the
     // pasted line, shown one column wide.
