@@ -182,9 +182,7 @@ impl Program {
             initial: [&lowered.initial[..], scratch.values()].concat(),
         }
     }
-}
 
-impl Program {
     pub(super) fn block(&self, which: Ops) -> &Block {
         match which {
             Ops::Init => &self.init,
@@ -245,7 +243,8 @@ impl Evals {
 /// equations' calls would have to save and restore a floating-point one around each call.
 /// Besides the auxiliaries, it notes the terms that sums compute apart (in scratch slots);
 /// one of those that is not finite makes its sum not finite, but for a STEP's height before
-/// the step, which the caller's recomputation then finds harmless.
+/// the step, which the caller's recomputation then finds harmless. So it does a PULSE or
+/// DERIVN that is not finite where no auxiliary uses it (an IF branch not taken).
 #[derive(Clone, Copy)]
 struct Flaws(u64);
 
