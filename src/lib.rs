@@ -136,7 +136,13 @@ pub fn read_listing(path: &str) -> Result<Source, Box<Failed>> {
         )));
     }
     match String::from_utf8(bytes) {
-        Ok(text) => Ok(Source::new(path, text)),
+        Ok(mut text) => {
+            // A byte-order mark is no part of the text: columns count as an editor shows them.
+            if text.starts_with('\u{feff}') {
+                text.drain(..'\u{feff}'.len_utf8());
+            }
+            Ok(Source::new(path, text))
+        }
         Err(e) => {
             let at = e.utf8_error().valid_up_to();
             let byte = e.as_bytes()[at];

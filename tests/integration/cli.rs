@@ -167,6 +167,19 @@ fn compare_pairs_rounded_times_within_the_time_tolerance() {
 }
 
 #[test]
+fn a_byte_order_mark_takes_no_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("bom.lst");
+    std::fs::write(&path, "\u{feff}aux R = 2*Q\n").unwrap();
+    let out = stockflow(&["check", path.to_str().unwrap()]);
+    let said = stderr(&out);
+    assert!(
+        said.contains(&format!("{}:1:11\n", path.display())) && said.contains("1 | aux R = 2*Q\n"),
+        "{said}"
+    );
+}
+
+#[test]
 fn a_failed_run_leaves_the_old_output_file_alone() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("out.csv");
