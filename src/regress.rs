@@ -5,7 +5,7 @@ use crate::compare::{Comparison, Series, Tolerance, compare};
 use crate::model::VarKind;
 use crate::output::{AtomicFile, CsvSink};
 use crate::sim::{RunSettings, SettingsOverride};
-use crate::{RunRequest, Session};
+use crate::{Failure, RunRequest, Session};
 use std::path::{Path, PathBuf};
 
 const SETTINGS_PREFIX: &str = "# settings:";
@@ -148,6 +148,14 @@ pub fn check(model: &Path, tolerance: Tolerance) -> Outcome {
         vars: Some(kept),
         ..Default::default()
     };
+    // A value of the golden file's that no run can take is the golden file's fault.
+    if let Err(Failure::Usage(why)) = session.settings(&request) {
+        let golden = golden_path(model);
+        return Outcome::Broken(format!(
+            "{}: its `# settings:` line: {why}",
+            golden.display()
+        ));
+    }
     let actual = match run_csv(&session, &request) {
         Ok((_, csv)) => Series::parse(&csv).expect("our own CSV parses"),
         Err(e) => return Outcome::Broken(e),

@@ -822,6 +822,28 @@ fn test_says_where_a_golden_file_no_longer_covers_its_listing() {
 }
 
 #[test]
+fn test_names_the_golden_file_whose_settings_no_run_can_take() {
+    let dir = tempfile::tempdir().unwrap();
+    let decay = "settings stop = 4, dt = 1\ninit S = 10\nflow S = -dt*S\n";
+    let model = listing(&dir, "m.lst", decay);
+    assert_eq!(
+        stockflow(&["test", "--bless", &model]).status.code(),
+        Some(0)
+    );
+    let golden = dir.path().join("m.golden.csv");
+    let text = std::fs::read_to_string(&golden).unwrap();
+    for (bad, why) in [
+        ("dt=0", "dt must be positive, found 0"),
+        ("dt=3", "not a whole number of dt = 3 steps"),
+    ] {
+        std::fs::write(&golden, text.replacen("dt=1", bad, 1)).unwrap();
+        let report = stdout(&stockflow(&["test", &model]));
+        let place = format!("{}: its `# settings:` line: ", golden.display());
+        assert!(report.contains(&place) && report.contains(why), "{report}");
+    }
+}
+
+#[test]
 fn test_needs_models_to_test() {
     let empty = tempfile::tempdir().unwrap();
     let out = stockflow(&["test", empty.path().to_str().unwrap()]);
