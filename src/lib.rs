@@ -365,6 +365,16 @@ impl Session {
         let linear = analysis::linearize(&mut sim, names, shares).map_err(|e| match e {
             LinearError::Run(e) => self.run_failure(e),
             LinearError::Unsupported(m) => Failure::Other(m),
+            LinearError::DerivnOrder { owner, order } => {
+                let call = self.model.hidden.iter().find(|h| {
+                    h.owner == owner && h.function == builtins::Builtin::Derivn && h.order == order
+                });
+                let span = call.map_or(self.model.vars[owner].span, |h| h.span);
+                let message = format!(
+                    "linear analysis treats DERIVN(x, 1) as dx/dt; DERIVN of order {order} is not supported"
+                );
+                Failure::Model(vec![Diagnostic::error(span, message, "this DERIVN")])
+            }
         })?;
         Ok((linear, settings))
     }

@@ -78,7 +78,9 @@ impl Simulation<'_> {
         let time = self.time();
         let unusable = |e| match e {
             LinearError::Run(e) => e,
-            LinearError::Unsupported(_) => RunError::Singular { time },
+            LinearError::Unsupported(_) | LinearError::DerivnOrder { .. } => {
+                RunError::Singular { time }
+            }
         };
         self.differentiate(false, true, &mut work.differences)
             .map_err(unusable)

@@ -12,6 +12,12 @@ use nalgebra::{DMatrix, DVectorView};
 pub enum LinearError {
     Run(RunError),
     Unsupported(String),
+    /// A DERIVN of an order other than 1 in the equation of `owner`: the analysis takes
+    /// DERIVN(x, 1) as dx/dt, and has no such reading of the others.
+    DerivnOrder {
+        owner: VarId,
+        order: u32,
+    },
 }
 
 impl From<RunError> for LinearError {
@@ -339,9 +345,10 @@ impl Simulation<'_> {
         for (i, op) in self.program.step.ops.iter().enumerate() {
             if let CompiledKind::Derivn { order, .. } = op.kind {
                 if order != 1 {
-                    return Err(LinearError::Unsupported(format!(
-                        "linear analysis treats DERIVN(x, 1) as dx/dt; DERIVN of order {order} is not supported"
-                    )));
+                    return Err(LinearError::DerivnOrder {
+                        owner: op.var,
+                        order: order as u32,
+                    });
                 }
                 slots.push((op.target, i));
             }

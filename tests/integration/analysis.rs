@@ -219,7 +219,7 @@ fn higher_order_derivn_is_refused_by_the_analysis() {
         .unwrap_err();
     let shown = failure.render(&session(text).source);
     assert!(
-        shown.contains("DERIVN of order 2 is not supported"),
+        shown.contains("DERIVN of order 2 is not supported") && shown.contains(":3:14\n"),
         "{shown}"
     );
 }
