@@ -769,6 +769,8 @@ impl Repl {
         collect_names(&parsed, &mut names);
         names.sort_by_key(|(span, _)| std::cmp::Reverse(span.start));
         let mut text = expr.to_string();
+        // Each name put in as its value: where it stood, and the length of what replaced it.
+        let mut replaced = Vec::new();
         // The expression runs as a listing of no steps at the last row's time, so TIME and
         // DT are its own; the run's start and stop are put in as numbers.
         for (span, name) in names {
@@ -794,14 +796,14 @@ impl Repl {
                     }
                 }
             };
-            text.replace_range(
-                span.range(),
-                &format!("({})", ryu::Buffer::new().format(value)),
-            );
+            let value = format!("({})", ryu::Buffer::new().format(value));
+            replaced.push((span, value.len()));
+            text.replace_range(span.range(), &value);
         }
+        replaced.reverse();
         let dt = settings.map_or(1.0, |s| s.dt);
-        let listing =
-            format!("settings start = {end}, stop = {end}, dt = {dt}\naux VALUE = {text}\n");
+        let head = format!("settings start = {end}, stop = {end}, dt = {dt}\naux VALUE = ");
+        let listing = format!("{head}{text}\n");
         match Session::compile(Source::new("<input>", listing)) {
             Ok(session) => match session.table(&RunRequest::default()) {
                 Ok(result) => Reply::ok(format!("{}\n", Number(result.rows[0][0]))),
@@ -813,9 +815,51 @@ impl Repl {
                 )),
                 Err(failure) => Reply::error(failure.render(&session.source)),
             },
-            Err(failed) => Reply::error(failed.render()),
+            // Said of the expression as typed, where the errors lie in it.
+            Err(failed) => match &failed.failure {
+                Failure::Model(ds) => {
+                    let typed = Source::new("<input>", expr);
+                    let at = |offset: usize| {
+                        let offset = offset.checked_sub(head.len())?;
+                        (offset <= text.len()).then(|| typed_offset(offset, &replaced))
+                    };
+                    let typed_span = |s: Span| Some(Span::new(at(s.start)?, at(s.end)?));
+                    let shown = ds.iter().map(|d| {
+                        let Some(span) = typed_span(d.span) else {
+                            return failed.source.render(d);
+                        };
+                        let mut d = d.clone();
+                        d.span = span;
+                        let related = std::mem::take(&mut d.related);
+                        d.related = (related.into_iter())
+                            .filter_map(|(s, what)| Some((typed_span(s)?, what)))
+                            .collect();
+                        typed.render(&d)
+                    });
+                    Reply::error(shown.collect::<Vec<_>>().join("\n"))
+                }
+                _ => Reply::error(failed.render()),
+            },
         }
     }
+}
+
+/// Where byte `offset` of an expression whose names were replaced by their values stands in
+/// the expression as typed; `replaced` holds, in order, each name's place in the typed text
+/// and the length of what replaced it. A byte inside a value stands at its name's start.
+fn typed_offset(offset: usize, replaced: &[(Span, usize)]) -> usize {
+    let mut added = 0isize;
+    for &(name, len) in replaced {
+        let start = name.start.saturating_add_signed(added);
+        if offset < start {
+            break;
+        }
+        if offset < start + len {
+            return name.start;
+        }
+        added += len as isize - name.range().len() as isize;
+    }
+    offset.saturating_add_signed(-added)
 }
 
 /// The lines just typed, at byte `at` of the listing rebuilt with them.
