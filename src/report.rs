@@ -118,8 +118,12 @@ fn visible(c: char) -> char {
         0x7f => '\u{2421}',
         0x80..=0x9f => char::REPLACEMENT_CHARACTER,
         // Characters of no width (zero-width spaces and joiners, a byte-order mark, a soft
-        // hyphen, as text pasted from a PDF holds) would put the caret past its column.
-        0xad | 0x200b..=0x200d | 0x2060 | 0xfeff => char::REPLACEMENT_CHARACTER,
+        // hyphen, as text pasted from a PDF holds, and the marks and embeddings of text
+        // direction, which would also reorder the line shown) would put the caret past its
+        // column.
+        0xad | 0x200b..=0x200f | 0x202a..=0x202e | 0x2060 | 0x2066..=0x2069 | 0xfeff => {
+            char::REPLACEMENT_CHARACTER
+        }
         _ => c,
     }
 }
@@ -233,6 +237,20 @@ mod tests {
         let caret = lines[4].find('^').unwrap();
         assert_eq!(&lines[3][caret..caret + 4], "A200");
         assert!(lines[4].ends_with("^^^^ here"));
+    }
+
+    #[test]
+    fn characters_of_no_width_are_shown_one_column_wide() {
+        // A zero-width space and a right-to-left override before the name.
+        let text = "aux Y = \u{200b}\u{202e}Q";
+        let src = Source::new("m.lst", text);
+        let at = text.find('Q').unwrap();
+        let d = Diagnostic::error(Span::new(at, at + 1), "undefined name `Q`", "here");
+        let shown = src.render(&d);
+        assert!(
+            shown.contains("1 | aux Y = \u{fffd}\u{fffd}Q\n  |           ^ here"),
+            "{shown}"
+        );
     }
 
     #[test]
