@@ -460,6 +460,9 @@ impl Repl {
             return Reply::error("error: expected `at TIME NAME...`, TIME a number\n".into());
         };
         let names: Vec<&str> = words.collect();
+        if names.is_empty() {
+            return no_names();
+        }
         let (table, columns) = match self.last_run().and_then(|t| Ok((t, self.columns(&names)?))) {
             Ok(x) => x,
             Err(reply) => return reply,
@@ -960,9 +963,13 @@ fn split_options<'a>(args: &'a str, keys: &[&str]) -> Result<Arguments<'a>, Repl
         }
     }
     if names.is_empty() {
-        return Err(Reply::error("error: name at least one variable\n".into()));
+        return Err(no_names());
     }
     Ok((names, options))
+}
+
+fn no_names() -> Reply {
+    Reply::error("error: name at least one variable\n".into())
 }
 
 fn write_csv(table: &Table, columns: &[usize], path: &str) -> io::Result<()> {
