@@ -1,5 +1,6 @@
 //! Comparing two runs' CSV outputs variable by variable, with absolute and relative tolerance.
 
+use crate::diagnostic::Number;
 use std::fmt::Write;
 
 /// A table read from CSV: our output or another tool's (Vensim, PySD, Simlin exports).
@@ -77,9 +78,10 @@ impl Series {
                 && values[0].partial_cmp(&last) != Some(std::cmp::Ordering::Greater)
             {
                 return Err(format!(
-                    "row {}: time {} does not come after {last}: the rows must be in order of time, each time once",
+                    "row {}: time {} does not come after {}: the rows must be in order of time, each time once",
                     line + 1,
-                    values[0]
+                    Number(values[0]),
+                    Number(last)
                 ));
             }
             times.push(values[0]);
@@ -326,6 +328,10 @@ mod tests {
     fn rows_out_of_order_twice_or_out_of_range_are_refused() {
         for (text, why) in [
             ("time,x\n1,2\n0,1\n", "row 2: time 0 does not come after 1"),
+            (
+                "time,x\n1e300,2\n0,1\n",
+                "row 2: time 0 does not come after 1e300:",
+            ),
             (
                 "time,x\n0,1\n1,2\n1,2\n",
                 "row 3: time 1 does not come after 1",

@@ -181,7 +181,8 @@ impl FileSettings {
         let key = setting.key.text.to_ascii_lowercase();
         let span = setting.span;
         let text = match &setting.value {
-            SettingValue::Number(n) => n.to_string(),
+            // As messages write numbers: `1e300`, not its 301 digits.
+            SettingValue::Number(n) => crate::diagnostic::Number(*n).to_string(),
             SettingValue::Word(w) => w.clone(),
         };
         if let Some(known) = KEYS.iter().find(|k| **k == key) {

@@ -472,11 +472,15 @@ impl Repl {
             .iter()
             .position(|&t| t >= time - 1e-12 * time.abs().max(1.0))
         else {
-            return Reply::error(format!("error: TIME {time} is after the last run's end\n"));
+            return Reply::error(format!(
+                "error: TIME {} is after the last run's end\n",
+                Number(time)
+            ));
         };
         if time < times[0] - 1e-12 * time.abs().max(1.0) {
             return Reply::error(format!(
-                "error: TIME {time} is before the last run's start\n"
+                "error: TIME {} is before the last run's start\n",
+                Number(time)
             ));
         }
         let mut out = String::new();
