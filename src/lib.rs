@@ -597,16 +597,21 @@ impl Session {
                 } else {
                     "loosen --rtol/--atol, use ros23 if the model is stiff, or check the model there"
                 };
-                match var.map(|v| &self.model.vars[v]) {
-                    Some(level) => {
-                        let span = level.flow_span();
-                        Failure::Run(Box::new(
-                            Diagnostic::error(span, message, "its error is largest in this level")
-                                .with_note(advice),
-                        ))
-                    }
-                    None => Failure::Other(format!("{message}; {advice}")),
-                }
+                self.adaptive_failure(message, advice, var)
+            }
+            RunError::TooManySteps {
+                method,
+                from,
+                to,
+                time,
+                var,
+            } => {
+                let message = format!(
+                    "run stopped: {} tried a million steps between TIME = {from} and {to}, one interval of the grid, and reached TIME = {time}",
+                    method.name()
+                );
+                let advice = "a rate that switches sign at every step (a SIGN, an IF or a pole that a level sits on) makes an adaptive method crawl: a fixed-step method takes it in its stride; a model that needs so many steps runs on a smaller dt";
+                self.adaptive_failure(message, advice, var)
             }
             RunError::Singular { time } => Failure::Other(format!(
                 "run stopped: the implicit method's linear system is singular at TIME = {time}"
@@ -617,6 +622,21 @@ impl Session {
                 time,
                 value,
             } => Failure::Run(Box::new(self.not_finite(var, what, time, value))),
+        }
+    }
+
+    /// An adaptive method's failure, at the level whose error was largest where it has one.
+    fn adaptive_failure(&self, message: String, advice: &str, var: Option<VarId>) -> Failure {
+        match var.map(|v| &self.model.vars[v]) {
+            Some(level) => Failure::Run(Box::new(
+                Diagnostic::error(
+                    level.flow_span(),
+                    message,
+                    "its error is largest in this level",
+                )
+                .with_note(advice),
+            )),
+            None => Failure::Other(format!("{message}; {advice}")),
         }
     }
 

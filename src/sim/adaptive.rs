@@ -156,6 +156,7 @@ impl Simulation<'_> {
         // Accepted steps in a row below 1e-12 of the interval: crossing a jump takes a few,
         // a rate that chatters (-1e6*SIGN(X)) would take 1e14 to cross a grid interval.
         let mut tiny = 0;
+        let mut tried = 0;
         while at < to {
             let remaining = to - at;
             // A step TIME cannot resolve would not move it (far from 0, as at 1e15), nor one
@@ -171,13 +172,23 @@ impl Simulation<'_> {
             }
             let h = self.control.step.min(remaining);
             let last = h >= remaining * (1.0 - 1e-12);
+            let var = || self.program.rates.get(self.control.worst).map(|r| r.1);
             if (!last && h < smallest) || tiny > TINY_STEPS {
-                let var = self.program.rates.get(self.control.worst).map(|r| r.1);
                 return Err(blocked.unwrap_or(RunError::StepTooSmall {
                     method: self.method,
                     time: at,
-                    var,
+                    var: var(),
                 }));
+            }
+            tried += 1;
+            if tried > MAX_STEPS_PER_INTERVAL {
+                return Err(RunError::TooManySteps {
+                    method: self.method,
+                    from,
+                    to,
+                    time: at,
+                    var: var(),
+                });
             }
             let h = if last { remaining } else { h };
             let outcome = match self.method {
@@ -313,6 +324,13 @@ impl Simulation<'_> {
         Ok(())
     }
 }
+
+/// The most steps, accepted or not, an adaptive method tries within one grid interval, as
+/// SUNDIALS' CVODE bounds the steps to each output time (its `mxstep`, 500 by default): a
+/// rate that chatters (`-SIGN(X)` once X reaches 0, `-X/(X - 0.5)` near 0.5) takes steps of
+/// a billionth of the interval that no other rule stops, tens of millions of them. A model
+/// that needs more steps than this in an interval, and is right to, runs on a finer grid.
+const MAX_STEPS_PER_INTERVAL: u64 = 1_000_000;
 
 /// A step below this part of its grid interval is tiny, and more than `TINY_STEPS` of them
 /// in a row are stuck.

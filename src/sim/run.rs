@@ -39,6 +39,15 @@ pub enum RunError {
         /// The level whose error was largest in the last step tried.
         var: Option<VarId>,
     },
+    /// An adaptive method tried more steps than it may within one grid interval.
+    TooManySteps {
+        method: Method,
+        from: f64,
+        to: f64,
+        time: f64,
+        /// The level whose error was largest in the last step tried.
+        var: Option<VarId>,
+    },
     /// The caller asked the run to stop (Ctrl-C in the REPL).
     Cancelled {
         time: f64,
