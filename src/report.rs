@@ -74,7 +74,15 @@ impl Source {
         };
         let (shown, at, end_at) = window(text, col, end_col);
         let shown: String = shown.chars().map(visible).collect();
-        let carets = "^".repeat(end_at.saturating_sub(at).max(1));
+        // A combining mark takes the column of the character it sits on.
+        let columns = |from: usize, to: usize| {
+            let chars = shown.chars().skip(from.saturating_sub(1));
+            chars
+                .take(to.saturating_sub(from))
+                .filter(|&c| !is_combining(c))
+                .count()
+        };
+        let carets = "^".repeat(columns(at, end_at).max(1));
         let mut out = String::new();
         let _ = writeln!(out, "{kind}: {}", diagnostic.message);
         let _ = writeln!(out, "{pad}--> {}:{line}:{col}", self.path);
@@ -83,6 +91,7 @@ impl Source {
         let indent: String = shown
             .chars()
             .take(at - 1)
+            .filter(|&c| !is_combining(c))
             .map(|c| if c == '\t' { '\t' } else { ' ' })
             .collect();
         let _ = writeln!(out, "{pad} | {indent}{carets} {}", diagnostic.label);
@@ -126,6 +135,15 @@ fn visible(c: char) -> char {
         }
         _ => c,
     }
+}
+
+/// Whether `c` is a combining mark (an accent written after its letter, `e` + U+0301 for
+/// `é`), which a terminal draws over the character before it.
+fn is_combining(c: char) -> bool {
+    matches!(
+        u32::from(c),
+        0x300..=0x36f | 0x1ab0..=0x1aff | 0x1dc0..=0x1dff | 0x20d0..=0x20ff | 0xfe20..=0xfe2f
+    )
 }
 
 /// Lines longer than this many characters are shown as this much of them around the caret.
@@ -250,6 +268,28 @@ mod tests {
         assert!(
             shown.contains("1 | aux Y = \u{fffd}\u{fffd}Q\n  |           ^ here"),
             "{shown}"
+        );
+    }
+
+    #[test]
+    fn a_combining_accent_takes_no_column_of_its_own() {
+        let text = "aux Y = e\u{301} + Q";
+        let src = Source::new("m.lst", text);
+        let at = text.find('Q').unwrap();
+        let d = Diagnostic::error(Span::new(at, at + 1), "undefined name `Q`", "here");
+        assert!(
+            src.render(&d)
+                .contains("1 | aux Y = e\u{301} + Q\n  |             ^ here"),
+            "{}",
+            src.render(&d)
+        );
+        // The accent under the caret counts as its letter's: one caret for the two.
+        let e = text.find('e').unwrap();
+        let d = Diagnostic::error(Span::new(e, at - 3), "unexpected", "here");
+        assert!(
+            src.render(&d).contains("  |         ^ here"),
+            "{}",
+            src.render(&d)
         );
     }
 
