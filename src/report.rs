@@ -257,14 +257,18 @@ mod tests {
         assert!(lines[4].ends_with("^^^^ here"));
     }
 
+    /// `text` rendered with the bytes `from..to` of it under the caret.
+    fn shown(text: &str, from: usize, to: usize) -> String {
+        let d = Diagnostic::error(Span::new(from, to), "unexpected", "here");
+        Source::new("m.lst", text).render(&d)
+    }
+
     #[test]
     fn characters_of_no_width_are_shown_one_column_wide() {
         // A zero-width space and a right-to-left override before the name.
         let text = "aux Y = \u{200b}\u{202e}Q";
-        let src = Source::new("m.lst", text);
         let at = text.find('Q').unwrap();
-        let d = Diagnostic::error(Span::new(at, at + 1), "undefined name `Q`", "here");
-        let shown = src.render(&d);
+        let shown = shown(text, at, at + 1);
         assert!(
             shown.contains("1 | aux Y = \u{fffd}\u{fffd}Q\n  |           ^ here"),
             "{shown}"
@@ -274,23 +278,15 @@ mod tests {
     #[test]
     fn a_combining_accent_takes_no_column_of_its_own() {
         let text = "aux Y = e\u{301} + Q";
-        let src = Source::new("m.lst", text);
         let at = text.find('Q').unwrap();
-        let d = Diagnostic::error(Span::new(at, at + 1), "undefined name `Q`", "here");
+        let after = shown(text, at, at + 1);
         assert!(
-            src.render(&d)
-                .contains("1 | aux Y = e\u{301} + Q\n  |             ^ here"),
-            "{}",
-            src.render(&d)
+            after.contains("1 | aux Y = e\u{301} + Q\n  |             ^ here"),
+            "{after}"
         );
         // The accent under the caret counts as its letter's: one caret for the two.
-        let e = text.find('e').unwrap();
-        let d = Diagnostic::error(Span::new(e, at - 3), "unexpected", "here");
-        assert!(
-            src.render(&d).contains("  |         ^ here"),
-            "{}",
-            src.render(&d)
-        );
+        let under = shown(text, text.find('e').unwrap(), at - 3);
+        assert!(under.contains("  |         ^ here"), "{under}");
     }
 
     #[test]
