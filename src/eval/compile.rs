@@ -5,7 +5,8 @@
 //! node enum (docs/performance.md): each closure is a small function that needs only its own
 //! registers, and a slot operand is a plain load with no dispatch.
 
-use super::slots::{Checked, Reach};
+use super::chain::{Flaws, Link, Step};
+use super::slots::{Checked, Reach, Writable};
 use super::{
     Arg, Commit, Constants, DT_SLOT, EDGE_SLOT, Node, Op, OpKind, STEP_NUMBER_SLOT, Slot,
     TIME_SLOT, WINDOW_START_SLOT,
@@ -24,6 +25,9 @@ pub struct Closure {
     /// The function compiled for the closure's type, called with a pointer to the closure:
     /// a load and a call, where a `Box<dyn Fn>` loads its vtable's address first.
     call: unsafe fn(*const (), Checked) -> f64,
+    /// The same function as a link of a chain (`eval::chain`): the store of its value and
+    /// the jump to the next link follow it.
+    step: Step,
     /// The closure, boxed and owned by this value (`drop` frees it).
     data: *mut (),
     drop: unsafe fn(*mut ()),
@@ -40,6 +44,22 @@ impl Closure {
             unsafe { (*data.cast::<F>())(v) }
         }
         /// # Safety
+        /// `link` is a link to an `F` with a target below the vector's reach, followed by
+        /// the rest of its chain.
+        unsafe fn step_as<F: Fn(Checked) -> f64>(
+            link: *const Link,
+            v: Writable,
+            flaws: Flaws,
+        ) -> Flaws {
+            // SAFETY: as the caller says; the value is stored after the closure's loads.
+            unsafe {
+                let value = (*(*link).data.cast::<F>())(v.checked());
+                v.store((*link).target, value);
+                let next = link.add(1);
+                ((*next).step)(next, v, flaws.note(value))
+            }
+        }
+        /// # Safety
         /// `data` came from `Box::into_raw` of an `F`, and is not used again.
         unsafe fn drop_as<F>(data: *mut ()) {
             // SAFETY: as the caller says.
@@ -48,6 +68,7 @@ impl Closure {
         Closure {
             reach,
             call: call_as::<F>,
+            step: step_as::<F>,
             data: Box::into_raw(Box::new(f)).cast(),
             drop: drop_as::<F>,
         }
@@ -56,6 +77,16 @@ impl Closure {
     /// One past the highest slot the closure loads.
     pub fn reach(&self) -> Reach {
         self.reach
+    }
+
+    /// The closure as a link of a chain that stores its value in `target`; the link points
+    /// into the closure, which must outlive it.
+    pub(super) fn link(&self, target: usize) -> Link {
+        Link {
+            step: self.step,
+            data: self.data,
+            target,
+        }
     }
 
     #[inline(always)]
@@ -306,20 +337,24 @@ impl Pair for Train {
         let quiet = Cell::new([0.0; builtins::PULSE_MEMORY]);
         // SAFETY: the closure loads its operands' slots and the step's, all in `reach`.
         unsafe {
-            Closure::new(reach, move |v| {
-                let window = builtins::Window {
-                    from: v.load(WINDOW_START_SLOT as usize),
-                    to: v.load(EDGE_SLOT as usize),
-                };
-                builtins::pulse_train(
-                    || volume.eval_checked(v),
-                    first.get(v),
-                    interval.get(v),
-                    window,
-                    v.load(DT_SLOT as usize),
-                    quiet.as_array_of_cells(),
-                )
-            })
+            Closure::new(
+                reach,
+                #[inline(always)]
+                move |v| {
+                    let window = builtins::Window {
+                        from: v.load(WINDOW_START_SLOT as usize),
+                        to: v.load(EDGE_SLOT as usize),
+                    };
+                    builtins::pulse_train(
+                        || volume.eval_checked(v),
+                        first.get(v),
+                        interval.get(v),
+                        window,
+                        v.load(DT_SLOT as usize),
+                        quiet.as_array_of_cells(),
+                    )
+                },
+            )
         }
     }
 }
@@ -341,14 +376,18 @@ fn differences<A: Fetch, M: AsRef<[Cell<f64>]> + 'static>(x: A, memory: M) -> Cl
     let reach = step_reach().join(x.reach());
     // SAFETY: the closure loads its operand's slots and the step's, all in `reach`.
     unsafe {
-        Closure::new(reach, move |v| {
-            builtins::backward_difference(
-                x.get(v),
-                memory.as_ref(),
-                v.load(STEP_NUMBER_SLOT as usize),
-                v.load(DT_SLOT as usize),
-            )
-        })
+        Closure::new(
+            reach,
+            #[inline(always)]
+            move |v| {
+                builtins::backward_difference(
+                    x.get(v),
+                    memory.as_ref(),
+                    v.load(STEP_NUMBER_SLOT as usize),
+                    v.load(DT_SLOT as usize),
+                )
+            },
+        )
     }
 }
 
@@ -379,7 +418,13 @@ pub fn compile_closure(tree: &Tree, a: Arg) -> Closure {
         Some(s) => {
             let s = s as usize;
             // SAFETY: it loads `s` alone.
-            unsafe { Closure::new(Reach::of([s]), move |v| v.load(s)) }
+            unsafe {
+                Closure::new(
+                    Reach::of([s]),
+                    #[inline(always)]
+                    move |v| v.load(s),
+                )
+            }
         }
         None => closure(tree, &tree.nodes[a.index()]),
     }
@@ -727,7 +772,13 @@ fn sum_of<T: SumTerm>(scale: usize, terms: Vec<T>) -> Closure {
     fn sized<T: SumTerm, const N: usize>(reach: Reach, scale: usize, terms: &[T]) -> Closure {
         let terms: [T; N] = std::array::from_fn(|i| terms[i]);
         // SAFETY: the reach covers `scale` and every term.
-        unsafe { Closure::new(reach, move |v| v.load(scale) * add_terms(&terms, v)) }
+        unsafe {
+            Closure::new(
+                reach,
+                #[inline(always)]
+                move |v| v.load(scale) * add_terms(&terms, v),
+            )
+        }
     }
     match terms.len() {
         2 => sized::<T, 2>(reach, scale, &terms),
@@ -744,7 +795,13 @@ fn sum_of<T: SumTerm>(scale: usize, terms: Vec<T>) -> Closure {
         _ => {
             let terms = terms.into_boxed_slice();
             // SAFETY: as for the sized sums.
-            unsafe { Closure::new(reach, move |v| v.load(scale) * add_terms(&terms, v)) }
+            unsafe {
+                Closure::new(
+                    reach,
+                    #[inline(always)]
+                    move |v| v.load(scale) * add_terms(&terms, v),
+                )
+            }
         }
     }
 }
@@ -807,11 +864,15 @@ fn closure(tree: &Tree, node: &Node) -> Closure {
             let reach = a.reach().join(b.reach());
             // SAFETY: the reach covers both operands.
             unsafe {
-                Closure::new(reach, move |v| match logical(a.eval_checked(v)) {
-                    Some(true) => logical(b.eval_checked(v)).map_or(f64::NAN, truth),
-                    Some(false) => 0.0,
-                    None => f64::NAN,
-                })
+                Closure::new(
+                    reach,
+                    #[inline(always)]
+                    move |v| match logical(a.eval_checked(v)) {
+                        Some(true) => logical(b.eval_checked(v)).map_or(f64::NAN, truth),
+                        Some(false) => 0.0,
+                        None => f64::NAN,
+                    },
+                )
             }
         }
         Node::Or(a, b) => {
@@ -819,11 +880,15 @@ fn closure(tree: &Tree, node: &Node) -> Closure {
             let reach = a.reach().join(b.reach());
             // SAFETY: the reach covers both operands.
             unsafe {
-                Closure::new(reach, move |v| match logical(a.eval_checked(v)) {
-                    Some(false) => logical(b.eval_checked(v)).map_or(f64::NAN, truth),
-                    Some(true) => 1.0,
-                    None => f64::NAN,
-                })
+                Closure::new(
+                    reach,
+                    #[inline(always)]
+                    move |v| match logical(a.eval_checked(v)) {
+                        Some(false) => logical(b.eval_checked(v)).map_or(f64::NAN, truth),
+                        Some(true) => 1.0,
+                        None => f64::NAN,
+                    },
+                )
             }
         }
         Node::If(cond, a, b) => {
@@ -853,9 +918,13 @@ fn closure(tree: &Tree, node: &Node) -> Closure {
             let reach = a.reach().join(b.reach()).join(x.reach());
             // SAFETY: the reach covers the three operands.
             unsafe {
-                Closure::new(reach, move |v| {
-                    builtins::xidz(a.eval_checked(v), b.eval_checked(v), x.eval_checked(v))
-                })
+                Closure::new(
+                    reach,
+                    #[inline(always)]
+                    move |v| {
+                        builtins::xidz(a.eval_checked(v), b.eval_checked(v), x.eval_checked(v))
+                    },
+                )
             }
         }
         Node::Graph(x, table) => {
@@ -886,7 +955,13 @@ fn time_function(
             let Timed(clock, f) = self;
             let reach = a.reach().join(b.reach()).join(Reach::of([clock]));
             // SAFETY: the reach covers `a`, `b` and the clock.
-            unsafe { Closure::new(reach, move |v| f(a.get(v), b.get(v), v.load(clock))) }
+            unsafe {
+                Closure::new(
+                    reach,
+                    #[inline(always)]
+                    move |v| f(a.get(v), b.get(v), v.load(clock)),
+                )
+            }
         }
     }
     with_pair(tree, a, b, Timed(clock as usize, f))
@@ -1008,17 +1083,21 @@ fn if_closure(tree: &Tree, cond: Arg, a: Code, b: Code) -> Closure {
             let reach = x.reach().join(y.reach()).join(a.reach()).join(b.reach());
             // SAFETY: the reach covers the compared operands and both branches.
             unsafe {
-                Closure::new(reach, move |v| {
-                    let (x, y) = (x.get(v), y.get(v));
-                    if test(x, y) {
-                        a.eval_checked(v)
-                    } else if x.is_nan() || y.is_nan() {
-                        // Every test here is false on NaN (`<>` is asked as `=`).
-                        f64::NAN
-                    } else {
-                        b.eval_checked(v)
-                    }
-                })
+                Closure::new(
+                    reach,
+                    #[inline(always)]
+                    move |v| {
+                        let (x, y) = (x.get(v), y.get(v));
+                        if test(x, y) {
+                            a.eval_checked(v)
+                        } else if x.is_nan() || y.is_nan() {
+                            // Every test here is false on NaN (`<>` is asked as `=`).
+                            f64::NAN
+                        } else {
+                            b.eval_checked(v)
+                        }
+                    },
+                )
             }
         }
     }
@@ -1046,11 +1125,15 @@ fn if_closure(tree: &Tree, cond: Arg, a: Code, b: Code) -> Closure {
             let reach = cond.reach().join(a.reach()).join(b.reach());
             // SAFETY: the reach covers the condition and both branches.
             unsafe {
-                Closure::new(reach, move |v| match logical(cond.eval_checked(v)) {
-                    Some(true) => a.eval_checked(v),
-                    Some(false) => b.eval_checked(v),
-                    None => f64::NAN,
-                })
+                Closure::new(
+                    reach,
+                    #[inline(always)]
+                    move |v| match logical(cond.eval_checked(v)) {
+                        Some(true) => a.eval_checked(v),
+                        Some(false) => b.eval_checked(v),
+                        None => f64::NAN,
+                    },
+                )
             }
         }
     }
@@ -1094,17 +1177,21 @@ impl Pair for Limit {
             let reach = x.reach().join(limit.reach());
             // SAFETY: the reach covers the value and the limit.
             unsafe {
-                Closure::new(reach, move |v| {
-                    let (x, limit) = (x.get(v), limit.get(v));
-                    let size = x.abs();
-                    if reached(size, limit) {
-                        limit * builtins::sign(x)
-                    } else if size.is_nan() || limit.is_nan() {
-                        f64::NAN
-                    } else {
-                        x
-                    }
-                })
+                Closure::new(
+                    reach,
+                    #[inline(always)]
+                    move |v| {
+                        let (x, limit) = (x.get(v), limit.get(v));
+                        let size = x.abs();
+                        if reached(size, limit) {
+                            limit * builtins::sign(x)
+                        } else if size.is_nan() || limit.is_nan() {
+                            f64::NAN
+                        } else {
+                            x
+                        }
+                    },
+                )
             }
         }
         match self.strict {
@@ -1120,7 +1207,13 @@ fn unary(tree: &Tree, a: Arg, op: impl Fn(f64) -> f64 + 'static) -> Closure {
         fn apply<A: Fetch>(self, a: A) -> Closure {
             let op = self.0;
             // SAFETY: the reach is `a`'s.
-            unsafe { Closure::new(a.reach(), move |v| op(a.get(v))) }
+            unsafe {
+                Closure::new(
+                    a.reach(),
+                    #[inline(always)]
+                    move |v| op(a.get(v)),
+                )
+            }
         }
     }
     with_operand(tree, a, Unary(op))
@@ -1134,7 +1227,13 @@ fn binary(tree: &Tree, a: Arg, b: Arg, op: impl Fn(f64, f64) -> f64 + 'static) -
             let op = self.0;
             let reach = a.reach().join(b.reach());
             // SAFETY: the reach covers `a` and `b`.
-            unsafe { Closure::new(reach, move |v| op(a.get(v), b.get(v))) }
+            unsafe {
+                Closure::new(
+                    reach,
+                    #[inline(always)]
+                    move |v| op(a.get(v), b.get(v)),
+                )
+            }
         }
     }
     with_pair(tree, a, b, Apply(op))

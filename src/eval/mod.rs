@@ -1,6 +1,7 @@
 //! Lowered expressions over slot indices, and their compilation into the closure tree the
 //! step loop walks.
 
+pub mod chain;
 pub mod compile;
 pub mod inline;
 pub mod lower;

@@ -115,6 +115,52 @@ impl CheckedMut<'_> {
     pub fn checked(&self) -> Checked<'_> {
         Checked::new(self.0)
     }
+
+    /// The vector as one pointer that both loads and stores, checked against the same reach.
+    #[inline(always)]
+    pub fn writable(&mut self) -> Writable<'_> {
+        Writable {
+            start: self.0.as_mut_ptr(),
+            #[cfg(debug_assertions)]
+            len: self.0.len(),
+            slots: PhantomData,
+        }
+    }
+}
+
+/// A mutable slot vector checked against a reach, as a copyable pointer: what a chain of
+/// equations passes from one to the next (`eval::chain`), each reading through it and
+/// storing its own value.
+#[derive(Clone, Copy)]
+pub struct Writable<'a> {
+    start: *mut f64,
+    #[cfg(debug_assertions)]
+    len: usize,
+    slots: PhantomData<&'a mut [f64]>,
+}
+
+impl<'a> Writable<'a> {
+    /// The vector for reading, checked against the same reach.
+    #[inline(always)]
+    pub fn checked(self) -> Checked<'a> {
+        Checked {
+            start: self.start,
+            #[cfg(debug_assertions)]
+            len: self.len,
+            slots: PhantomData,
+        }
+    }
+
+    /// # Safety
+    /// `slot` is below the reach this vector was checked against, and no `Checked` made
+    /// from it is in use by a caller that assumes the slot unchanged.
+    #[inline(always)]
+    pub unsafe fn store(self, slot: usize, value: f64) {
+        #[cfg(debug_assertions)]
+        debug_assert!(slot < self.len);
+        // SAFETY: as for `Checked::load`; the pointer came from the vector's `&mut`.
+        unsafe { *self.start.add(slot) = value }
+    }
 }
 
 #[cfg(test)]

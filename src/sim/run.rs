@@ -5,11 +5,11 @@ use super::hidden::Memory;
 use super::implicit::Workspace;
 use super::integrate::{SlotRates, Stages};
 use super::settings::{RunSettings, TimeGrid};
+use crate::eval::chain::{Chain, Flaws};
 use crate::eval::compile::{
-    Closure, Code, CompiledCommit, CompiledKind, CompiledOp, Scratch, Tree, compile,
-    compile_commit, compile_equation, compile_op, hidden_closure,
+    Code, CompiledCommit, CompiledKind, CompiledOp, Scratch, Tree, compile, compile_commit,
+    compile_equation, compile_op, hidden_closure,
 };
-use crate::eval::slots::Reach;
 use crate::eval::{
     EDGE_SLOT, Lowered, Op, OpKind, STEP_NUMBER_SLOT, Slot, TIME_SLOT, WINDOW_START_SLOT,
 };
@@ -202,8 +202,9 @@ impl Program {
     }
 }
 
-/// A program's ops, and the form the loop runs them in: runs of auxiliaries as bare closures
-/// between the once-per-step states, so that an auxiliary costs one call and one store.
+/// A program's ops, and the form the loop runs them in: runs of auxiliaries as chains of
+/// closures (`eval::chain`) between the once-per-step states, so that an auxiliary costs its
+/// closure, a store and a jump.
 pub(super) struct Block {
     /// The program's ops, each auxiliary on its own: what names the value that failed.
     pub(super) ops: Vec<CompiledOp>,
@@ -214,66 +215,7 @@ pub(super) struct Block {
 enum Segment {
     /// Once-per-step states.
     Hidden(Vec<CompiledOp>),
-    Evals(Evals),
-}
-
-/// Auxiliaries: target slot and equation, in order.
-struct Evals {
-    equations: Vec<(usize, Closure)>,
-    /// The reach of every target and equation: the vector is checked once for them all.
-    reach: Reach,
-}
-
-impl Evals {
-    fn new(equations: Vec<(usize, Closure)>) -> Evals {
-        let reach = equations
-            .iter()
-            .map(|(target, equation)| Reach::of([*target]).join(equation.reach()))
-            .fold(Reach::default(), Reach::join);
-        Evals { equations, reach }
-    }
-
-    /// Computes the equations in order; a `Flaws` of what they computed.
-    fn run(&self, values: &mut [f64]) -> Flaws {
-        let mut values = self.reach.check_mut(values);
-        let mut flaws = Flaws::NONE;
-        for (target, equation) in &self.equations {
-            // SAFETY (both): `values` was checked against `self.reach`, which covers every
-            // equation's reach and every target.
-            let value = unsafe { equation.call_checked(values.checked()) };
-            flaws.note(value);
-            unsafe { values.store(*target, value) }
-        }
-        flaws
-    }
-}
-
-/// Whether any of the values noted was NaN or infinite, kept in an integer register: the
-/// equations' calls would have to save and restore a floating-point one around each call.
-/// Besides the auxiliaries, it notes the terms that sums compute apart (in scratch slots);
-/// one of those that is not finite makes its sum not finite, but for a STEP's height before
-/// the step, which the caller's recomputation then finds harmless. So it does a PULSE or
-/// DERIVN that is not finite where no auxiliary uses it (an IF branch not taken).
-#[derive(Clone, Copy)]
-struct Flaws(u64);
-
-impl Flaws {
-    const NONE: Flaws = Flaws(0);
-
-    /// Keeps the largest magnitude's bits shifted past the sign: NaN and the infinities,
-    /// whose exponent is all ones, are the largest.
-    #[inline(always)]
-    fn note(&mut self, value: f64) {
-        self.0 = self.0.max(value.to_bits() << 1);
-    }
-
-    fn join(self, other: Flaws) -> Flaws {
-        Flaws(self.0.max(other.0))
-    }
-
-    fn any(self) -> bool {
-        self.0 >= f64::INFINITY.to_bits() << 1
-    }
+    Chain(Chain),
 }
 
 impl Block {
@@ -294,7 +236,7 @@ impl Block {
                     ref kind => equations.push((target, hidden_closure(tree, kind))),
                 }
             }
-            segments.push(Segment::Evals(Evals::new(equations)));
+            segments.push(Segment::Chain(Chain::new(equations)));
         }
         Block {
             ops: defines.iter().map(|op| compile_op(tree, op)).collect(),
@@ -500,7 +442,7 @@ impl<'p> Simulation<'p> {
         // A block of closures alone, the usual case, runs without the setup of the states
         // that keep their memory in the history: it cost 50 instructions a step.
         let flaws = match block.segments.as_slice() {
-            [Segment::Evals(evals)] => evals.run(&mut self.values),
+            [Segment::Chain(chain)] => chain.run(&mut self.values),
             segments => run_segments(
                 segments,
                 &mut self.values,
@@ -558,7 +500,7 @@ fn run_segments(
     let mut flaws = Flaws::NONE;
     for segment in segments {
         match segment {
-            Segment::Evals(evals) => flaws = flaws.join(evals.run(values)),
+            Segment::Chain(chain) => flaws = flaws.join(chain.run(values)),
             // A hidden state is checked where it is used, as above.
             Segment::Hidden(ops) => {
                 for op in ops {
@@ -605,35 +547,7 @@ pub(super) fn all_finite(values: &[f64]) -> bool {
 
 #[cfg(test)]
 mod tests {
-    use super::{Flaws, all_finite};
-
-    #[test]
-    fn flaws_are_exactly_the_values_that_are_not_finite() {
-        let finite = [
-            0.0,
-            -0.0,
-            f64::MAX,
-            f64::MIN,
-            5e-324,
-            -5e-324,
-            1.0,
-            -1.5e300,
-        ];
-        let mut flaws = Flaws::NONE;
-        for x in finite {
-            flaws.note(x);
-        }
-        assert!(!flaws.any());
-        let bad = [f64::INFINITY, f64::NEG_INFINITY, f64::NAN, -f64::NAN];
-        for x in bad {
-            let mut one = flaws;
-            one.note(x);
-            assert!(one.any(), "{x}");
-            assert!(Flaws::NONE.join(one).any() && one.join(flaws).any());
-            one.note(1.0);
-            assert!(one.any());
-        }
-    }
+    use super::all_finite;
 
     #[test]
     fn all_finite_finds_any_non_finite_value_at_any_place() {
