@@ -94,16 +94,11 @@ pub struct Window {
 pub fn step(height: f64, t0: f64, edge: f64) -> f64 {
     if height.is_nan() || t0.is_nan() {
         f64::NAN
+    } else if t0 < edge {
+        height
     } else {
-        step_of_finite(height, t0, edge)
+        0.0
     }
-}
-
-/// `step` for arguments known not to be NaN (checked values): without the test, a sum's
-/// STEP terms compile to a compare and a mask.
-#[inline(always)]
-pub fn step_of_finite(height: f64, t0: f64, edge: f64) -> f64 {
-    if t0 < edge { height } else { 0.0 }
 }
 
 /// 0 up to `t0`, then `slope*(TIME - t0)`; continuous, so it needs no tolerance. A NaN

@@ -567,10 +567,14 @@ fn sum_term(
         Some(Node::Mul(x, y)) if !(fetched(tree, x) && fetched(tree, y)) || both_slots(x, y) => {
             Term::Product(SignedProduct(sign, slot(x), slot(y)))
         }
-        // Over slots, which hold checked values, a STEP's arguments cannot be NaN; one
-        // computed apart goes through the STEP closure, which tests them.
-        Some(Node::Step(h, t0)) if h.as_slot().is_some() && t0.as_slot().is_some() => {
-            Term::Step(SignedStep(sign, slot(h), slot(t0)))
+        // A STEP of a constant height at a constant time, neither NaN, is a compare with the
+        // step's edge; one with other arguments goes through the STEP closure, which tests
+        // them for NaN.
+        Some(Node::Step(h, t0))
+            if let (Some(h), Some(t0)) = (tree.constants.value(h), tree.constants.value(t0))
+                && !(h.is_nan() || t0.is_nan()) =>
+        {
+            Term::Step(FixedStep::new(sign, h, t0))
         }
         _ => Term::Scaled(Scaled(sign, slot(term))),
     }
@@ -605,7 +609,7 @@ enum Term {
     Scaled(Scaled),
     Product(SignedProduct),
     /// STEP(height, t0), evaluated in place: sums of steps are how inputs are written.
-    Step(SignedStep),
+    Step(FixedStep),
 }
 
 impl Term {
@@ -656,16 +660,31 @@ impl Scaled {
 #[derive(Clone, Copy)]
 struct SignedProduct(f64, usize, usize);
 
-/// `sign*STEP(h, t0)` over two slots.
+/// `sign*STEP(h, t0)` for a constant height and time: `sign*h` from `t0` on, `sign*0` (a
+/// zero of the sign's sign, as the product would be) before.
 #[derive(Clone, Copy)]
-struct SignedStep(f64, usize, usize);
+struct FixedStep {
+    height: f64,
+    zero: f64,
+    t0: f64,
+}
+
+impl FixedStep {
+    fn new(sign: f64, h: f64, t0: f64) -> FixedStep {
+        FixedStep {
+            height: sign * h,
+            zero: sign * 0.0,
+            t0,
+        }
+    }
+}
 
 /// The terms of a sum with STEPs: the STEPs and one other kind, so that each term costs
 /// one test of what it is.
 #[derive(Clone, Copy)]
 enum Mixed<T> {
     Term(T),
-    Step(SignedStep),
+    Step(FixedStep),
 }
 
 /// A term as a sum closure computes it in place.
@@ -703,17 +722,19 @@ impl SumTerm for SignedProduct {
     }
 }
 
-impl SumTerm for SignedStep {
+impl SumTerm for FixedStep {
     fn reach(self) -> Reach {
-        Reach::of([self.1, self.2, EDGE_SLOT as usize])
+        Reach::of([EDGE_SLOT as usize])
     }
 
     #[inline(always)]
     unsafe fn value(self, v: Checked) -> f64 {
-        let SignedStep(sign, h, t0) = self;
-        // SAFETY: the caller checked `v` against the reach of `h`, `t0` and the edge.
-        unsafe {
-            sign * builtins::step_of_finite(v.load(h), v.load(t0), v.load(EDGE_SLOT as usize))
+        // SAFETY: the caller checked `v` against the reach of the edge.
+        let edge = unsafe { v.load(EDGE_SLOT as usize) };
+        if self.t0 < edge {
+            self.height
+        } else {
+            self.zero
         }
     }
 }
@@ -1333,9 +1354,11 @@ mod tests {
         }
     }
 
-    /// Equations whose roots are sums: with negations, STEPs (on and before their time),
-    /// scales, constant factors on either side, products of three, a function of a sum, and
-    /// a STEP whose height is a sum; with each mix of constant factors, products and STEPs.
+    /// Equations whose roots are sums: with negations, STEPs (on and before their time, of
+    /// constant and of other arguments), scales, constant factors on either side, products
+    /// of three, a function of a sum, and a STEP whose height is a sum; with each mix of
+    /// constant factors, products and STEPs, and a sum of negated STEPs alone (whose zero
+    /// before their time is -0).
     fn sums() -> (Vec<Node>, Vec<Arg>) {
         let mut n = Vec::new();
         let bc = add(&mut n, Node::Mul(slot(3), slot(4)));
@@ -1367,6 +1390,12 @@ mod tests {
         let abs_9 = add(&mut n, Node::Mul(abs, slot(9)));
         let cb_abs = add(&mut n, Node::Sub(cb, abs_9));
         let constant_factors = add(&mut n, Node::Add(cb_abs, neg_d));
+        let fixed = add(&mut n, Node::Step(slot(9), slot(3)));
+        let other_fixed = add(&mut n, Node::Step(slot(3), slot(9)));
+        let neg_fixed = add(&mut n, Node::Neg(fixed));
+        let negative_steps = add(&mut n, Node::Sub(neg_fixed, other_fixed));
+        let a_fixed = add(&mut n, Node::Sub(slot(2), fixed));
+        let fixed_steps = add(&mut n, Node::Add(a_fixed, slot(8)));
         let roots = vec![
             first,
             scaled,
@@ -1377,6 +1406,8 @@ mod tests {
             products,
             products_steps,
             constant_factors,
+            negative_steps,
+            fixed_steps,
         ];
         (n, roots)
     }
@@ -1439,12 +1470,6 @@ mod tests {
                     .wrapping_add(1442695040888963407);
                 *v = SPECIAL[(state >> 33) as usize % SPECIAL.len()];
             }
-            // A STEP over slots reads checked values: the fused form skips the NaN test.
-            for v in &mut values[6..=7] {
-                if v.is_nan() {
-                    *v = 0.5;
-                }
-            }
             for &root in &roots {
                 let (nested, fused) = both(&nodes, root, &values);
                 assert!(
@@ -1465,8 +1490,10 @@ mod tests {
             compile_equation(&tree, root, 0, &mut scratch, &mut program);
             program.len()
         };
-        // a - b*c + -d - STEP(h, t0) + e: one closure, no scratch.
-        assert_eq!(count(roots[0]), 1);
+        // a - b*c + -d - STEP(h, t0) + e: the STEP of variable arguments first, then the sum.
+        assert_eq!(count(roots[0]), 2);
+        // a - STEP(K9, K3) + e: one closure, the STEP of constants a compare in it.
+        assert_eq!(count(roots[10]), 1);
         // b*c*ABS(b) + SIN(a - b*c) - a: both calls first, then the sum.
         assert_eq!(count(roots[2]), 3);
     }

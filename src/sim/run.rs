@@ -4,7 +4,7 @@ use super::adaptive::Control;
 use super::hidden::Memory;
 use super::implicit::Workspace;
 use super::integrate::{SlotRates, Stages};
-use super::settings::{RunSettings, TimeGrid};
+use super::settings::{RunSettings, TimeGrid, step_number};
 use crate::eval::chain::{Chain, Flaws};
 use crate::eval::compile::{
     Code, CompiledCommit, CompiledKind, CompiledOp, Scratch, Tree, compile, compile_commit,
@@ -413,7 +413,7 @@ impl<'p> Simulation<'p> {
         clock[TIME_SLOT as usize] = time;
         clock[WINDOW_START_SLOT as usize] = window.from;
         clock[EDGE_SLOT as usize] = window.to;
-        clock[STEP_NUMBER_SLOT as usize] = n as f64;
+        clock[STEP_NUMBER_SLOT as usize] = step_number(n);
     }
 
     /// TIME at an integrator stage inside the current step. The window stays the step's,

@@ -204,6 +204,14 @@ const RESOLVED: f64 = 2.0;
 /// The most steps a run may take: beyond this, step counts stop being exact in an f64.
 const MAX_STEPS: f64 = 1e15;
 
+/// Step `n`'s number as a double. A signed conversion is one instruction where an unsigned
+/// one is six; a run's step numbers stay below `MAX_STEPS`, far inside both.
+#[inline(always)]
+pub fn step_number(n: u64) -> f64 {
+    debug_assert!(n <= 1 << 62);
+    n as i64 as f64
+}
+
 /// `x / unit` when it is a whole number (to 1e-9 relative), else `None`. Zero only when `x`
 /// is: a tolerance around 0 would make a unit a billion times `x` hold it no times.
 fn whole_multiple(x: f64, unit: f64) -> Option<u64> {
@@ -260,7 +268,7 @@ impl TimeGrid {
     /// are one value.
     #[inline(always)]
     pub fn step_times(&self, n: u64) -> (f64, Window) {
-        let n = n as f64;
+        let n = step_number(n);
         let [from, time, to] = self.spacing.points([n - 0.5, n, n + 0.5]);
         (time, Window { from, to })
     }
