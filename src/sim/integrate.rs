@@ -2,7 +2,7 @@
 
 use super::run::{Ops, Phase, Quantity, RunError, Simulation, all_finite, eval_each};
 use crate::eval::slots::Reach;
-use crate::eval::{Lowered, Node};
+use crate::eval::{Arg, Lowered, Node, Slot};
 use crate::model::Method;
 
 /// Scratch vectors for the stages, allocated once per run.
@@ -248,9 +248,10 @@ impl Simulation<'_> {
 /// a product that only the rate reads into it): Euler then costs a few loads, a multiply-add
 /// and a store per level, with no call.
 pub(super) struct SlotRates {
-    /// (level, rate) for a rate that is a slot, those that copy a level first.
-    copies: Vec<(usize, usize)>,
-    /// (level, x, y) for a rate `x*y`.
+    /// Rates `k*x` with `k` constant: a product with a constant factor, or a slot as `1*x`
+    /// (which is `x` exactly); those that copy a level first.
+    scaled: Vec<ScaledRate>,
+    /// (level, x, y) for a rate `x*y` of two slots that are not constant.
     products: Vec<(usize, usize, usize)>,
     first_level: usize,
     reach: Reach,
@@ -262,18 +263,47 @@ pub(super) struct SlotRates {
     pub(super) copies_level: Vec<bool>,
 }
 
+/// A level's rate `k*x`, in 16 bytes: the slots as `u32`, as the lowered program has them.
+struct ScaledRate {
+    level: Slot,
+    x: Slot,
+    k: f64,
+}
+
+impl ScaledRate {
+    fn new(level: usize, k: f64, x: Slot) -> ScaledRate {
+        let level = Slot::try_from(level).expect("a level's slot is a lowered slot");
+        ScaledRate { level, x, k }
+    }
+
+    fn level(&self) -> usize {
+        self.level as usize
+    }
+
+    fn x(&self) -> usize {
+        self.x as usize
+    }
+}
+
 impl SlotRates {
     pub(super) fn new(lowered: &Lowered) -> Option<SlotRates> {
         let first_level = lowered.layout.first_level;
         let levels = first_level..first_level + lowered.layout.level_count;
-        let (mut copies, mut products) = (Vec::new(), Vec::new());
+        let constants = lowered.constants();
+        let (mut scaled, mut products) = (Vec::new(), Vec::new());
         for (i, &rate) in lowered.inlined.rates.iter().enumerate() {
             let level = first_level + i;
             match rate.as_slot() {
-                Some(r) => copies.push((level, r as usize)),
+                Some(r) => scaled.push(ScaledRate::new(level, 1.0, r)),
                 None => match lowered.nodes[rate.index()] {
                     Node::Mul(x, y) => {
-                        products.push((level, x.as_slot()? as usize, y.as_slot()? as usize))
+                        let (x, y) = (x.as_slot()?, y.as_slot()?);
+                        // `k*x` and `x*k` are one value: a product does not depend on its order.
+                        match (constants.value(Arg::slot(x)), constants.value(Arg::slot(y))) {
+                            (Some(k), _) => scaled.push(ScaledRate::new(level, k, y)),
+                            (None, Some(k)) => scaled.push(ScaledRate::new(level, k, x)),
+                            (None, None) => products.push((level, x as usize, y as usize)),
+                        }
                     }
                     _ => return None,
                 },
@@ -288,17 +318,20 @@ impl SlotRates {
                     .is_some_and(|r| levels.contains(&(r as usize)))
             })
             .collect();
-        copies.sort_by_key(|&(level, _)| !copies_level[level - first_level]);
+        scaled.sort_by_key(|rate| !copies_level[rate.level() - first_level]);
         let copies_a_level = |s: usize| levels.contains(&s) && copies_level[s - first_level];
         let in_place = products
             .iter()
             .all(|&(_, x, y)| !levels.contains(&x) && !levels.contains(&y))
-            && copies.iter().all(|&(_, r)| !copies_a_level(r));
-        let copied = copies.iter().flat_map(|&(level, r)| [level, r]);
+            && scaled.iter().all(|rate| {
+                copies_level[rate.level() - first_level] || !levels.contains(&rate.x())
+            })
+            && scaled.iter().all(|rate| !copies_a_level(rate.x()));
+        let read = scaled.iter().flat_map(|rate| [rate.level(), rate.x()]);
         let multiplied = products.iter().flat_map(|&(level, x, y)| [level, x, y]);
         Some(SlotRates {
-            reach: Reach::of(copied.chain(multiplied)),
-            copies,
+            reach: Reach::of(read.chain(multiplied)),
+            scaled,
             products,
             first_level,
             in_place,
@@ -311,9 +344,9 @@ impl SlotRates {
     pub(super) fn gather(&self, values: &[f64], out: &mut [f64]) -> bool {
         let values = self.reach.check(values);
         let mut check = 0.0;
-        for &(level, rate) in &self.copies {
+        for rate in &self.scaled {
             // SAFETY: the rate slot is below `self.reach`, which `values` was checked against.
-            let rate = unsafe { values.load(rate) };
+            let (level, rate) = (rate.level(), rate.k * unsafe { values.load(rate.x()) });
             out[level - self.first_level] = rate;
             check += rate * 0.0;
         }
@@ -334,10 +367,10 @@ impl SlotRates {
         let mut check = 0.0;
         // SAFETY (both loops): every slot is below `self.reach`, which `values` was checked
         // against.
-        for &(level, rate) in &self.copies {
+        for rate in &self.scaled {
             unsafe {
-                let next = values.load(level) + dt * values.load(rate);
-                values.store(level, next);
+                let next = values.load(rate.level()) + dt * (rate.k * values.load(rate.x()));
+                values.store(rate.level(), next);
                 check += next * 0.0;
             }
         }
