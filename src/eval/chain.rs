@@ -2,16 +2,17 @@
 //!
 //! A loop over the equations paid 13 instructions an equation around its closure's own: the
 //! loads of the closure, the call, the note of the value's flaws, the store and the loop's
-//! count. Each closure of a chain does the store and the note itself and then calls the next
-//! link's function as its last act, which LLVM compiles to a jump; the loop is gone.
+//! count (docs/performance.md, the sixteenth stop). Each closure of a chain does the store
+//! and the note itself and then calls the next link's function as its last act, which LLVM
+//! compiles to a jump: a link costs 9 instructions besides its closure.
 
 use super::compile::Closure;
 use super::slots::{Reach, Writable};
 
 /// Whether any of the values noted was NaN or infinite: the sum of each value times 0, which
 /// is ±0 for a finite value and NaN for the rest, so the sum is NaN exactly when one was not
-/// finite. Passed from link to link in a floating-point register, it costs a value two
-/// instructions. Besides the auxiliaries, it notes the terms that sums compute apart (in
+/// finite. Passed from link to link in a floating-point register (no call in between saves
+/// it), it costs a value three instructions where an integer maximum cost five. Besides the auxiliaries, it notes the terms that sums compute apart (in
 /// scratch slots); one of those that is not finite makes its sum not finite, but for a
 /// STEP's height before the step, which the caller's recomputation then finds harmless. So
 /// it does a PULSE or DERIVN that is not finite where no auxiliary uses it (an IF branch not
@@ -117,7 +118,69 @@ impl Chain {
 
 #[cfg(test)]
 mod tests {
-    use super::Flaws;
+    use super::{Chain, Flaws, LINKS_PER_CHAIN};
+    use crate::eval::compile::{Tree, compile_closure};
+    use crate::eval::{Arg, Constants, Node};
+
+    /// Equation `i` of a chain longer than two chains' bound: slot `i` = slot `i - 1` plus
+    /// slot 0, so `(i + 1)` times slot 0; equation `nan_at` also adds slot `NAN_SLOT`.
+    const EQUATIONS: usize = 2 * LINKS_PER_CHAIN + 5;
+    const NAN_SLOT: usize = EQUATIONS + 1;
+
+    fn chain(values: &[f64], nan_at: usize) -> Chain {
+        let mut nodes = Vec::new();
+        let mut roots = Vec::new();
+        for i in 1..=EQUATIONS {
+            nodes.push(Node::Add(Arg::slot(i as u32 - 1), Arg::slot(0)));
+            let mut root = Arg::node(nodes.len() as u32 - 1);
+            if i == nan_at {
+                nodes.push(Node::Add(root, Arg::slot(NAN_SLOT as u32)));
+                root = Arg::node(nodes.len() as u32 - 1);
+            }
+            roots.push((i, root));
+        }
+        let fixed = vec![false; values.len()];
+        let tree = Tree {
+            nodes: &nodes,
+            tables: &[],
+            constants: Constants {
+                fixed: &fixed,
+                values,
+            },
+        };
+        let equations = roots
+            .into_iter()
+            .map(|(target, root)| (target, compile_closure(&tree, root)))
+            .collect();
+        Chain::new(equations)
+    }
+
+    #[test]
+    fn a_chain_runs_every_equation_in_order_across_its_bounds() {
+        let mut values = vec![0.0; NAN_SLOT + 1];
+        values[0] = 1.0;
+        let chain = chain(&values, 0);
+        assert!(!chain.run(&mut values).any());
+        for (i, &value) in values[..=EQUATIONS].iter().enumerate() {
+            assert_eq!(value, (i + 1) as f64);
+        }
+        // Each equation read the value its predecessor had just stored.
+        values[0] = 2.0;
+        assert!(!chain.run(&mut values).any());
+        assert_eq!(values[EQUATIONS], 2.0 * (EQUATIONS + 1) as f64);
+    }
+
+    #[test]
+    fn a_chain_notes_a_value_that_is_not_finite_in_any_of_its_chains() {
+        for nan_at in [1, LINKS_PER_CHAIN, LINKS_PER_CHAIN + 1, EQUATIONS] {
+            let mut values = vec![0.0; NAN_SLOT + 1];
+            values[0] = 1.0;
+            values[NAN_SLOT] = f64::INFINITY;
+            let chain = chain(&values, nan_at);
+            assert!(chain.run(&mut values).any(), "at {nan_at}");
+            assert!(values[nan_at].is_infinite());
+        }
+    }
 
     #[test]
     fn flaws_are_exactly_the_values_that_are_not_finite() {
