@@ -858,6 +858,24 @@ fn logical(x: f64) -> Option<bool> {
     (!x.is_nan()).then_some(x != 0.0)
 }
 
+/// AND (`decides` false) or OR (`decides` true): `a` alone gives the result when it is
+/// `decides`; `b` is evaluated only otherwise. NaN in what is evaluated gives NaN.
+fn short_circuit(a: Code, b: Code, decides: bool) -> Closure {
+    let reach = a.reach().join(b.reach());
+    // SAFETY: the reach covers both operands.
+    unsafe {
+        Closure::new(
+            reach,
+            #[inline(always)]
+            move |v| match logical(a.eval_checked(v)) {
+                Some(x) if x == decides => truth(decides),
+                Some(_) => logical(b.eval_checked(v)).map_or(f64::NAN, truth),
+                None => f64::NAN,
+            },
+        )
+    }
+}
+
 /// A closure computing `node`. The semantics of every operation live here (and in
 /// `builtins` for the functions with rules of their own).
 fn closure(tree: &Tree, node: &Node) -> Closure {
@@ -880,38 +898,8 @@ fn closure(tree: &Tree, node: &Node) -> Closure {
         Node::Max(a, b) => binary(tree, a, b, builtins::max),
         Node::Mod(a, b) => binary(tree, a, b, builtins::modulo),
         // AND, OR and IF evaluate only what they need.
-        Node::And(a, b) => {
-            let (a, b) = (c(a), c(b));
-            let reach = a.reach().join(b.reach());
-            // SAFETY: the reach covers both operands.
-            unsafe {
-                Closure::new(
-                    reach,
-                    #[inline(always)]
-                    move |v| match logical(a.eval_checked(v)) {
-                        Some(true) => logical(b.eval_checked(v)).map_or(f64::NAN, truth),
-                        Some(false) => 0.0,
-                        None => f64::NAN,
-                    },
-                )
-            }
-        }
-        Node::Or(a, b) => {
-            let (a, b) = (c(a), c(b));
-            let reach = a.reach().join(b.reach());
-            // SAFETY: the reach covers both operands.
-            unsafe {
-                Closure::new(
-                    reach,
-                    #[inline(always)]
-                    move |v| match logical(a.eval_checked(v)) {
-                        Some(false) => logical(b.eval_checked(v)).map_or(f64::NAN, truth),
-                        Some(true) => 1.0,
-                        None => f64::NAN,
-                    },
-                )
-            }
-        }
+        Node::And(a, b) => short_circuit(c(a), c(b), false),
+        Node::Or(a, b) => short_circuit(c(a), c(b), true),
         Node::If(cond, a, b) => {
             limiter(tree, cond, a, b).unwrap_or_else(|| if_closure(tree, cond, c(a), c(b)))
         }
