@@ -12,11 +12,12 @@ use super::slots::{Reach, Writable};
 /// Whether any of the values noted was NaN or infinite: the sum of each value times 0, which
 /// is ±0 for a finite value and NaN for the rest, so the sum is NaN exactly when one was not
 /// finite. Passed from link to link in a floating-point register (no call in between saves
-/// it), it costs a value three instructions where an integer maximum cost five. Besides the auxiliaries, it notes the terms that sums compute apart (in
-/// scratch slots); one of those that is not finite makes its sum not finite, but for a
-/// STEP's height before the step, which the caller's recomputation then finds harmless. So
-/// it does a PULSE or DERIVN that is not finite where no auxiliary uses it (an IF branch not
-/// taken).
+/// it), it costs a value three instructions where an integer maximum cost five.
+///
+/// Besides the auxiliaries, it notes the terms that sums compute apart (in scratch slots),
+/// each of which makes its sum not finite when it is not; and a PULSE or DERIVN, which may be
+/// not finite where no auxiliary uses it (an IF branch not taken): the caller's recomputation
+/// of the auxiliaries one by one then finds none at fault.
 #[derive(Clone, Copy)]
 pub struct Flaws(f64);
 

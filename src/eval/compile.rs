@@ -36,6 +36,10 @@ pub struct Closure {
 impl Closure {
     /// # Safety
     /// `f` loads only slots below `reach`.
+    ///
+    /// `f` is called from two functions, the closure's own and its link's; the closures are
+    /// written `#[inline(always)]` so that both get the body, which the inliner left out of
+    /// line for the larger ones (a call more in every link: 27 instructions a step).
     unsafe fn new<F: Fn(Checked) -> f64 + 'static>(reach: Reach, f: F) -> Closure {
         /// # Safety
         /// `data` points to a live `F`.
