@@ -255,6 +255,8 @@ pub(super) struct SlotRates {
     products: Vec<(usize, usize, usize)>,
     first_level: usize,
     reach: Reach,
+    /// One past the highest level index: what a vector of rates is checked against.
+    rates_reach: Reach,
     /// Whether Euler may update the levels in place, in the order above: no product reads a
     /// level, and no copy of a level copies one that such a copy updates. Each copy of a
     /// level then reads it before it moves.
@@ -331,6 +333,7 @@ impl SlotRates {
         let multiplied = products.iter().flat_map(|&(level, x, y)| [level, x, y]);
         Some(SlotRates {
             reach: Reach::of(read.chain(multiplied)),
+            rates_reach: Reach::of(0..lowered.layout.level_count),
             scaled,
             products,
             first_level,
@@ -343,18 +346,23 @@ impl SlotRates {
     #[inline(always)]
     pub(super) fn gather(&self, values: &[f64], out: &mut [f64]) -> bool {
         let values = self.reach.check(values);
+        let mut out = self.rates_reach.check_mut(out);
         let mut check = 0.0;
+        // SAFETY (both loops): every slot is below `self.reach`, which `values` was checked
+        // against, and every index below `self.rates_reach`, which `out` was.
         for rate in &self.scaled {
-            // SAFETY: the rate slot is below `self.reach`, which `values` was checked against.
-            let (level, rate) = (rate.level(), rate.k * unsafe { values.load(rate.x()) });
-            out[level - self.first_level] = rate;
-            check += rate * 0.0;
+            unsafe {
+                let value = rate.k * values.load(rate.x());
+                out.store(rate.level() - self.first_level, value);
+                check += value * 0.0;
+            }
         }
         for &(level, x, y) in &self.products {
-            // SAFETY: as above.
-            let rate = unsafe { values.load(x) * values.load(y) };
-            out[level - self.first_level] = rate;
-            check += rate * 0.0;
+            unsafe {
+                let value = values.load(x) * values.load(y);
+                out.store(level - self.first_level, value);
+                check += value * 0.0;
+            }
         }
         check == 0.0
     }
