@@ -257,9 +257,10 @@ pub(super) struct SlotRates {
     reach: Reach,
     /// One past the highest level index: what a vector of rates is checked against.
     rates_reach: Reach,
-    /// Whether Euler may update the levels in place, in the order above: no product reads a
-    /// level, and no copy of a level copies one that such a copy updates. Each copy of a
-    /// level then reads it before it moves.
+    /// Whether Euler may update the levels in place, in the order above: no rate but a copy
+    /// of a level reads a level (a constant factor is never one), and no copy of a level
+    /// copies one that such a copy updates. Each copy of a level then reads it before it
+    /// moves.
     pub(super) in_place: bool,
     /// By level: whether its rate copies a level.
     pub(super) copies_level: Vec<bool>,

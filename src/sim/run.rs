@@ -466,9 +466,8 @@ impl<'p> Simulation<'p> {
         // The loop did not write the auxiliaries it folded into their readers, so the
         // auxiliaries are computed again, each on its own and in order: they are pure, so
         // they take the values the loop made, and the first that is not finite failed. If
-        // none is, what the loop saw was a STEP's height before the step, or a PULSE or
-        // DERIVN in an IF branch not taken (IF(X > 0, DERIVN(LN(X), 1), 0)): hidden states
-        // are checked where they are used.
+        // none is, what the loop saw was a PULSE or DERIVN in an IF branch not taken
+        // (IF(X > 0, DERIVN(LN(X), 1), 0)): hidden states are checked where they are used.
         eval_each(&block.ops, &mut self.values).map_err(|e| self.failed(e))
     }
 
