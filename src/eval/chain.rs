@@ -60,14 +60,13 @@ const LINKS_PER_CHAIN: usize = 32;
 
 /// Auxiliaries: target slot and equation, in order, as chains of links.
 pub struct Chain {
-    /// The links of every chain, each chain ended by a link to `end`.
+    /// The links of every chain, each chain `LINKS_PER_CHAIN` equations (the last fewer)
+    /// ended by a link to `end`.
     links: Vec<Link>,
-    /// The first link of each chain.
-    starts: Vec<usize>,
     /// The reach of every target and equation: the vector is checked once for them all.
     reach: Reach,
-    /// What the links point into.
-    _closures: Vec<Closure>,
+    /// The equations the links point into, owned as long as the links are.
+    _equations: Vec<(usize, Closure)>,
 }
 
 impl Chain {
@@ -76,11 +75,9 @@ impl Chain {
             .iter()
             .map(|(target, equation)| Reach::of([*target]).join(equation.reach()))
             .fold(Reach::default(), Reach::join);
-        let chains = equations.len().div_ceil(LINKS_PER_CHAIN);
-        let mut links = Vec::with_capacity(equations.len() + chains);
-        let mut starts = Vec::with_capacity(chains);
+        let mut links =
+            Vec::with_capacity(equations.len() + equations.len().div_ceil(LINKS_PER_CHAIN));
         for run in equations.chunks(LINKS_PER_CHAIN) {
-            starts.push(links.len());
             links.extend(run.iter().map(|(target, equation)| equation.link(*target)));
             links.push(Link {
                 step: end,
@@ -90,12 +87,8 @@ impl Chain {
         }
         Chain {
             links,
-            starts,
             reach,
-            _closures: equations
-                .into_iter()
-                .map(|(_, equation)| equation)
-                .collect(),
+            _equations: equations,
         }
     }
 
@@ -105,7 +98,7 @@ impl Chain {
         let mut values = self.reach.check_mut(values);
         let values = values.writable();
         let mut flaws = Flaws::NONE;
-        for &start in &self.starts {
+        for start in (0..self.links.len()).step_by(LINKS_PER_CHAIN + 1) {
             // SAFETY: `start` begins a chain that ends in a link to `end`, and `values` was
             // checked against `self.reach`, which covers every equation and target.
             unsafe {
