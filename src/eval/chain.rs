@@ -6,6 +6,7 @@
 //! and the note itself and then calls the next link's function as its last act, which LLVM
 //! compiles to a jump: a link costs 9 instructions besides its closure.
 
+use super::Slot;
 use super::compile::Closure;
 use super::slots::{Reach, Writable};
 
@@ -46,7 +47,41 @@ pub struct Link {
     pub(super) step: Step,
     /// The closure the step was compiled for (null at an end).
     pub(super) data: *const (),
-    pub(super) target: usize,
+    pub(super) target: Slot,
+    /// The slot a scaled step multiplies the closure's value by (unread by the others).
+    pub(super) scale: Slot,
+}
+
+/// An auxiliary as a chain computes it: `closure` into `target`, times the slot `scale`
+/// where there is one (`k*f` as one link, `Closure::link`).
+pub struct Equation {
+    pub target: usize,
+    pub closure: Closure,
+    pub scale: Option<usize>,
+}
+
+impl Equation {
+    pub fn new(target: usize, closure: Closure) -> Equation {
+        Equation {
+            target,
+            closure,
+            scale: None,
+        }
+    }
+
+    fn reach(&self) -> Reach {
+        let slots = [self.target].into_iter().chain(self.scale);
+        Reach::of(slots).join(self.closure.reach())
+    }
+
+    /// The equation's value on `values`, as its link computes it.
+    pub fn eval(&self, values: &[f64]) -> f64 {
+        let value = self.closure.call(values);
+        match self.scale {
+            Some(scale) => values[scale] * value,
+            None => value,
+        }
+    }
 }
 
 /// Ends a chain: the flaws of what it computed go back to the caller.
@@ -66,23 +101,24 @@ pub struct Chain {
     /// The reach of every target and equation: the vector is checked once for them all.
     reach: Reach,
     /// The equations the links point into, owned as long as the links are.
-    _equations: Vec<(usize, Closure)>,
+    _equations: Vec<Equation>,
 }
 
 impl Chain {
-    pub fn new(equations: Vec<(usize, Closure)>) -> Chain {
+    pub fn new(equations: Vec<Equation>) -> Chain {
         let reach = equations
             .iter()
-            .map(|(target, equation)| Reach::of([*target]).join(equation.reach()))
+            .map(Equation::reach)
             .fold(Reach::default(), Reach::join);
         let mut links =
             Vec::with_capacity(equations.len() + equations.len().div_ceil(LINKS_PER_CHAIN));
         for run in equations.chunks(LINKS_PER_CHAIN) {
-            links.extend(run.iter().map(|(target, equation)| equation.link(*target)));
+            links.extend(run.iter().map(|e| e.closure.link(e.target, e.scale)));
             links.push(Link {
                 step: end,
                 data: std::ptr::null(),
                 target: 0,
+                scale: 0,
             });
         }
         Chain {
@@ -112,7 +148,7 @@ impl Chain {
 
 #[cfg(test)]
 mod tests {
-    use super::{Chain, Flaws, LINKS_PER_CHAIN};
+    use super::{Chain, Equation, Flaws, LINKS_PER_CHAIN};
     use crate::eval::compile::{Tree, compile_closure};
     use crate::eval::{Arg, Constants, Node};
 
@@ -144,7 +180,7 @@ mod tests {
         };
         let equations = roots
             .into_iter()
-            .map(|(target, root)| (target, compile_closure(&tree, root)))
+            .map(|(target, root)| Equation::new(target, compile_closure(&tree, root)))
             .collect();
         Chain::new(equations)
     }

@@ -5,7 +5,7 @@
 //! node enum (docs/performance.md): each closure is a small function that needs only its own
 //! registers, and a slot operand is a plain load with no dispatch.
 
-use super::chain::{Flaws, Link, Step};
+use super::chain::{Equation, Flaws, Link, Step};
 use super::slots::{Checked, Reach, Writable};
 use super::{
     Arg, Commit, Constants, DT_SLOT, EDGE_SLOT, Node, Op, OpKind, STEP_NUMBER_SLOT, Slot,
@@ -28,6 +28,9 @@ pub struct Closure {
     /// The same function as a link of a chain (`eval::chain`): the store of its value and
     /// the jump to the next link follow it.
     step: Step,
+    /// As `step`, the value multiplied by the slot the link names first: `k*f` as one link,
+    /// where a closure for the product would call `f` from a frame of its own.
+    step_scaled: Step,
     /// The closure, boxed and owned by this value (`drop` frees it).
     data: *mut (),
     drop: unsafe fn(*mut ()),
@@ -58,7 +61,23 @@ impl Closure {
             // SAFETY: as the caller says; the value is stored after the closure's loads.
             unsafe {
                 let value = (*(*link).data.cast::<F>())(v.checked());
-                v.store((*link).target, value);
+                v.store((*link).target as usize, value);
+                let next = link.add(1);
+                ((*next).step)(next, v, flaws.note(value))
+            }
+        }
+        /// # Safety
+        /// As for `step_as`, the link's scale below the vector's reach too.
+        unsafe fn step_scaled_as<F: Fn(Checked) -> f64>(
+            link: *const Link,
+            v: Writable,
+            flaws: Flaws,
+        ) -> Flaws {
+            // SAFETY: as the caller says.
+            unsafe {
+                let scale = v.checked().load((*link).scale as usize);
+                let value = scale * (*(*link).data.cast::<F>())(v.checked());
+                v.store((*link).target as usize, value);
                 let next = link.add(1);
                 ((*next).step)(next, v, flaws.note(value))
             }
@@ -73,6 +92,7 @@ impl Closure {
             reach,
             call: call_as::<F>,
             step: step_as::<F>,
+            step_scaled: step_scaled_as::<F>,
             data: Box::into_raw(Box::new(f)).cast(),
             drop: drop_as::<F>,
         }
@@ -83,13 +103,19 @@ impl Closure {
         self.reach
     }
 
-    /// The closure as a link of a chain that stores its value in `target`; the link points
-    /// into the closure, which must outlive it.
-    pub(super) fn link(&self, target: usize) -> Link {
+    /// The closure as a link of a chain that stores its value, times the slot `scale` if
+    /// there is one, in `target`; the link points into the closure, which must outlive it.
+    pub(super) fn link(&self, target: usize, scale: Option<usize>) -> Link {
+        let slot = |s: usize| Slot::try_from(s).expect("a slot index fits a lowered slot");
         Link {
-            step: self.step,
+            step: if scale.is_some() {
+                self.step_scaled
+            } else {
+                self.step
+            },
             data: self.data,
-            target,
+            target: slot(target),
+            scale: slot(scale.unwrap_or(0)),
         }
     }
 
@@ -167,6 +193,11 @@ impl Code {
     unsafe fn eval_checked(&self, v: Checked) -> f64 {
         // SAFETY: every slot loaded is below `self.reach()`.
         unsafe {
+            // The slot first, on a branch of its own, as in `eval`: a branch of an IF is most
+            // often a slot, which the `match` reached through a jump table.
+            if let Code::Slot(s) = *self {
+                return v.load(s);
+            }
             match *self {
                 Code::Slot(s) => v.load(s),
                 Code::Product(x, y) => v.load(x) * v.load(y),
@@ -490,12 +521,17 @@ fn worth_a_sum(tree: &Tree, chain: &[(f64, Arg)], scaled: bool) -> bool {
 /// The terms are pure and the root is always evaluated, so computing them first changes no
 /// value; the additions happen in the written order, so the result is bit for bit the nested
 /// one's.
+///
+/// A product `k*f` of a slot and a node that a closure would call (`fetched` says which it
+/// would not) is `f`'s closure with `k` as the link's scale: one link, where the product's
+/// closure would call `f` from a frame of its own. `f*k` is the same value: a product does
+/// not depend on its order.
 pub fn compile_equation(
     tree: &Tree,
     a: Arg,
     target: usize,
     scratch: &mut Scratch,
-    out: &mut Vec<(usize, Closure)>,
+    out: &mut Vec<Equation>,
 ) {
     let (scale, chain) = scaled_chain(tree, a);
     let equation = if worth_a_sum(tree, &chain, scale.is_some()) {
@@ -504,11 +540,28 @@ pub fn compile_equation(
             .into_iter()
             .map(|(sign, term)| sum_term(tree, sign, term, scratch, out))
             .collect();
-        sum(scale, terms, scratch.one())
+        Equation::new(target, sum(scale, terms, scratch.one()))
+    } else if let Some((scale, f)) = scaled_call(tree, a) {
+        Equation {
+            target,
+            closure: closure(tree, &tree.nodes[f.index()]),
+            scale: Some(scale),
+        }
     } else {
-        compile_closure(tree, a)
+        Equation::new(target, compile_closure(tree, a))
     };
-    out.push((target, equation));
+    out.push(equation);
+}
+
+/// `a` as `k*f` with `k` a slot and `f` a node that a closure for `a` would call.
+fn scaled_call(tree: &Tree, a: Arg) -> Option<(usize, Arg)> {
+    let Node::Mul(x, y) = tree.nodes[a.is_node().then(|| a.index())?] else {
+        return None;
+    };
+    [(x, y), (y, x)].into_iter().find_map(|(k, f)| {
+        let k = k.as_slot()?;
+        (f.is_node() && !fetched(tree, f)).then_some((k as usize, f))
+    })
 }
 
 /// `a` as `scale * (±t1 ± t2 ...)`, the chain flattened in evaluation order.
@@ -548,7 +601,7 @@ fn sum_term(
     mut sign: f64,
     mut term: Arg,
     scratch: &mut Scratch,
-    out: &mut Vec<(usize, Closure)>,
+    out: &mut Vec<Equation>,
 ) -> Term {
     while let Some(Node::Neg(x)) = term.is_node().then(|| tree.nodes[term.index()]) {
         sign = -sign;
@@ -1124,7 +1177,12 @@ fn if_closure(tree: &Tree, cond: Arg, a: Code, b: Code) -> Closure {
         b: Code,
         test: impl Fn(f64, f64) -> bool + 'static,
     ) -> Closure {
-        with_pair(tree, x, y, Test { test, a, b })
+        match (x.as_slot(), y.as_slot(), &a, &b) {
+            (Some(x), Some(y), &Code::Slot(a), &Code::Slot(b)) => {
+                switch([x as usize, y as usize], [a, b], test)
+            }
+            _ => with_pair(tree, x, y, Test { test, a, b }),
+        }
     }
     match cond.is_node().then(|| tree.nodes[cond.index()]) {
         Some(Node::Lt(x, y)) => fused(tree, x, y, a, b, |x, y| x < y),
@@ -1149,6 +1207,33 @@ fn if_closure(tree: &Tree, cond: Arg, a: Code, b: Code) -> Closure {
                 )
             }
         }
+    }
+}
+
+/// `IF(x ? y, a, b)` over four slots, the switch that inputs are written with
+/// (`IF(TIME >= 80, 1, 0)`): the branches are loads, with nothing to ask of their form.
+fn switch(
+    [x, y]: [usize; 2],
+    [a, b]: [usize; 2],
+    test: impl Fn(f64, f64) -> bool + 'static,
+) -> Closure {
+    // SAFETY: the reach covers the four slots.
+    unsafe {
+        Closure::new(
+            Reach::of([x, y, a, b]),
+            #[inline(always)]
+            move |v| {
+                let (x, y) = (v.load(x), v.load(y));
+                if test(x, y) {
+                    v.load(a)
+                } else if x.is_nan() || y.is_nan() {
+                    // As in `if_closure`: every test here is false on NaN.
+                    f64::NAN
+                } else {
+                    v.load(b)
+                }
+            },
+        )
     }
 }
 
@@ -1284,6 +1369,7 @@ fn with_pair(tree: &Tree, a: Arg, b: Arg, then: impl Pair) -> Closure {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::eval::chain::Chain;
 
     const SLOTS: usize = 10;
 
@@ -1321,10 +1407,16 @@ mod tests {
         let mut program = Vec::new();
         compile_equation(&tree, root, values.len() + 100, &mut scratch, &mut program);
         let mut slots = [values, scratch.values(), &[0.0; 101][..]].concat();
-        for (target, equation) in &program {
-            slots[*target] = equation.call(&slots);
+        let mut one_by_one = slots.clone();
+        for equation in &program {
+            one_by_one[equation.target] = equation.eval(&one_by_one);
         }
-        (nested, slots[values.len() + 100])
+        Chain::new(program).run(&mut slots);
+        let target = values.len() + 100;
+        let (chained, alone) = (slots[target], one_by_one[target]);
+        // A NaN's sign depends on which register held which operand.
+        assert!(chained.to_bits() == alone.to_bits() || chained.is_nan() && alone.is_nan());
+        (nested, chained)
     }
 
     /// Slots 3 and 9 hold constants, which sums fold into their terms' signs.
@@ -1350,7 +1442,8 @@ mod tests {
     /// constant and of other arguments), scales, constant factors on either side, products
     /// of three, a function of a sum, and a STEP whose height is a sum; with each mix of
     /// constant factors, products and STEPs, and a sum of negated STEPs alone (whose zero
-    /// before their time is -0).
+    /// before their time is -0); and products of a slot and a call, on either side, alone
+    /// and as a factor of a sum's term.
     fn sums() -> (Vec<Node>, Vec<Arg>) {
         let mut n = Vec::new();
         let bc = add(&mut n, Node::Mul(slot(3), slot(4)));
@@ -1388,6 +1481,11 @@ mod tests {
         let negative_steps = add(&mut n, Node::Sub(neg_fixed, other_fixed));
         let a_fixed = add(&mut n, Node::Sub(slot(2), fixed));
         let fixed_steps = add(&mut n, Node::Add(a_fixed, slot(8)));
+        let k_sine = add(&mut n, Node::Mul(slot(9), sine));
+        let sine_a = add(&mut n, Node::Mul(sine, slot(2)));
+        let k_sine_b = add(&mut n, Node::Mul(k_sine, slot(4)));
+        let k_sine_b_e = add(&mut n, Node::Add(k_sine_b, slot(8)));
+        let scaled_term = add(&mut n, Node::Sub(k_sine_b_e, slot(5)));
         let roots = vec![
             first,
             scaled,
@@ -1400,6 +1498,9 @@ mod tests {
             constant_factors,
             negative_steps,
             fixed_steps,
+            k_sine,
+            sine_a,
+            scaled_term,
         ];
         (n, roots)
     }
@@ -1451,6 +1552,42 @@ mod tests {
     }
 
     #[test]
+    fn an_if_over_four_slots_takes_its_branch_or_gives_nan() {
+        // IF(x ? y, a, b) with x, y in slots 2 and 4, a and b in slots 5 and 6.
+        type Holds = fn(f64, f64) -> bool;
+        let tests: [(Node, Holds); 6] = [
+            (Node::Lt(slot(2), slot(4)), |x, y| x < y),
+            (Node::Le(slot(2), slot(4)), |x, y| x <= y),
+            (Node::Gt(slot(2), slot(4)), |x, y| x > y),
+            (Node::Ge(slot(2), slot(4)), |x, y| x >= y),
+            (Node::Eq(slot(2), slot(4)), |x, y| x == y),
+            (Node::Ne(slot(2), slot(4)), |x, y| x != y),
+        ];
+        for (cond, holds) in tests {
+            let nodes = [cond];
+            for x in SPECIAL {
+                for y in SPECIAL {
+                    let mut values = [0.0; SLOTS];
+                    (values[2], values[4], values[5], values[6]) = (x, y, -0.0, 7.5);
+                    let tree = tree(&nodes, &values);
+                    let (a, b) = (Code::Slot(5), Code::Slot(6));
+                    let value = if_closure(&tree, Arg::node(0), a, b).call(&values);
+                    let expected = match (x.is_nan() || y.is_nan(), holds(x, y)) {
+                        (true, _) => f64::NAN,
+                        (false, true) => -0.0,
+                        (false, false) => 7.5,
+                    };
+                    assert!(
+                        value.to_bits() == expected.to_bits()
+                            || value.is_nan() && expected.is_nan(),
+                        "{x} vs {y} in {cond:?}: {value}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
     fn sums_are_bit_for_bit_the_nested_closures() {
         let (nodes, roots) = sums();
         let mut state = 0x9e37_79b9_7f4a_7c15_u64;
@@ -1476,17 +1613,26 @@ mod tests {
     fn a_sum_is_one_closure_with_its_calls_computed_before() {
         let (nodes, roots) = sums();
         let tree = tree(&nodes, &[0.0; SLOTS]);
-        let count = |root| {
+        let program = |root| {
             let mut scratch = Scratch::new(SLOTS);
             let mut program = Vec::new();
             compile_equation(&tree, root, 0, &mut scratch, &mut program);
-            program.len()
+            program
         };
+        let count = |root| program(root).len();
+        let scales = |root| program(root).iter().map(|e| e.scale).collect::<Vec<_>>();
         // a - b*c + -d - STEP(h, t0) + e: the STEP of variable arguments first, then the sum.
         assert_eq!(count(roots[0]), 2);
         // a - STEP(K9, K3) + e: one closure, the STEP of constants a compare in it.
         assert_eq!(count(roots[10]), 1);
         // b*c*ABS(b) + SIN(a - b*c) - a: both calls first, then the sum.
         assert_eq!(count(roots[2]), 3);
+        // K9*SIN(a - b*c) and SIN(a - b*c)*a: the sine's closure, scaled by its link.
+        assert_eq!(scales(roots[11]), [Some(9)]);
+        assert_eq!(scales(roots[12]), [Some(2)]);
+        // K9*SIN(a - b*c)*c + e - d: the scaled sine first, then the sum.
+        assert_eq!(scales(roots[13]), [Some(9), None]);
+        // b*c + ... is no call: a product of slots stays one closure.
+        assert_eq!(scales(roots[6]), [None]);
     }
 }

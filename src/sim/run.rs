@@ -5,7 +5,7 @@ use super::hidden::Memory;
 use super::implicit::Workspace;
 use super::integrate::{SlotRates, Stages};
 use super::settings::{RunSettings, TimeGrid, step_number};
-use crate::eval::chain::{Chain, Flaws};
+use crate::eval::chain::{Chain, Equation, Flaws};
 use crate::eval::compile::{
     Code, CompiledCommit, CompiledKind, CompiledOp, Scratch, Tree, compile, compile_commit,
     compile_equation, compile_op, hidden_closure,
@@ -233,7 +233,7 @@ impl Block {
                 let target = op.target as usize;
                 match op.kind {
                     OpKind::Eval(a) => compile_equation(tree, a, target, scratch, &mut equations),
-                    ref kind => equations.push((target, hidden_closure(tree, kind))),
+                    ref kind => equations.push(Equation::new(target, hidden_closure(tree, kind))),
                 }
             }
             segments.push(Segment::Chain(Chain::new(equations)));
