@@ -1,7 +1,7 @@
 //! The explicit integration methods, Euler, Heun (RK2) and classic RK4, over the level slots.
 
 use super::run::{Ops, Phase, Quantity, RunError, Simulation, all_finite, eval_each};
-use crate::eval::slots::Reach;
+use crate::eval::slots::{CheckedMut, Reach};
 use crate::eval::{Arg, Lowered, Node, Slot};
 use crate::model::Method;
 
@@ -39,6 +39,11 @@ impl Simulation<'_> {
         levels: std::ops::Range<usize>,
         n: u64,
     ) -> Result<(), RunError> {
+        if self.method == Method::Rk4
+            && self.program.slot_rates.as_ref().is_some_and(|r| r.in_place)
+        {
+            return self.rk4_in_place(levels, n);
+        }
         let dt = self.grid.dt;
         self.rates(0)?;
         match self.method {
@@ -215,6 +220,55 @@ impl Simulation<'_> {
         Ok(())
     }
 
+    /// RK4 where the rates are slots and products that can move the levels in place
+    /// (`SlotRates::in_place`): each pass over the rates stores them and sets the levels to
+    /// the next stage's, and the last pass combines the four. The values are `stage`'s and
+    /// `combine`'s bit for bit; the passes save those loops' second walk over the levels.
+    fn rk4_in_place(&mut self, levels: std::ops::Range<usize>, n: u64) -> Result<(), RunError> {
+        let dt = self.grid.dt;
+        let (half, end) = (self.grid.at(n as f64 + 0.5), self.grid.at(n as f64 + 1.0));
+        let sixth = dt / 6.0;
+        self.rk4_pass(0, Move::First(dt / 2.0))?;
+        for (into, (time, w)) in [(1, (half, dt / 2.0)), (2, (half, dt))] {
+            self.set_stage_time(time);
+            self.run_ops(Ops::Stage, Phase::Stage)?;
+            self.rk4_pass(into, Move::Stage(w))?;
+        }
+        self.set_stage_time(end);
+        self.run_ops(Ops::Stage, Phase::Stage)?;
+        self.rk4_pass(3, Move::Last([sixth, 2.0 * sixth, 2.0 * sixth, sixth]))?;
+        self.check_levels(levels, n + 1)
+    }
+
+    /// One of `rk4_in_place`'s passes: the rates into `k[into]`, the levels moved `how`.
+    #[inline(always)]
+    fn rk4_pass(&mut self, into: usize, how: Move) -> Result<(), RunError> {
+        self.evaluations += 1;
+        let Some(rates) = &self.program.slot_rates else {
+            unreachable!("rk4_in_place runs only with slot rates")
+        };
+        if rates.moving(&mut self.values, &mut self.stages, into, how) {
+            return Ok(());
+        }
+        self.rk4_failed(into)
+    }
+
+    /// The error for `k[into]`, which holds a rate that is not finite: the levels go back to
+    /// the stage's, from which the rates were computed, and the rate is named as `rates` does.
+    #[cold]
+    #[inline(never)]
+    fn rk4_failed(&mut self, into: usize) -> Result<(), RunError> {
+        let first = self.program.first_level;
+        let levels = first..first + self.program.level_count;
+        let dt = self.grid.dt;
+        match into {
+            0 => self.values[levels].copy_from_slice(&self.stages.start),
+            1 | 2 => self.combine(&[(into - 1, dt / 2.0)], levels),
+            _ => self.combine(&[(into - 1, dt)], levels),
+        }
+        self.name_failed_rate(into)
+    }
+
     /// Checks the levels just computed for step `n`; the loop sets TIME to step `n` itself.
     #[inline(always)]
     fn check_levels(&mut self, levels: std::ops::Range<usize>, n: u64) -> Result<(), RunError> {
@@ -264,6 +318,17 @@ pub(super) struct SlotRates {
     pub(super) in_place: bool,
     /// By level: whether its rate copies a level.
     pub(super) copies_level: Vec<bool>,
+}
+
+/// How a pass of `rk4_in_place` moves a level, from its rate `r` and the step's `start`.
+#[derive(Clone, Copy)]
+pub(super) enum Move {
+    /// The step's first pass: the level becomes the start, then `start + w*r`.
+    First(f64),
+    /// `start + w*r`.
+    Stage(f64),
+    /// `start + (wa*k0 + wb*k1 + wc*k2 + wd*r)`, with the rates of the three earlier stages.
+    Last([f64; 4]),
 }
 
 /// A level's rate `k*x`, in 16 bytes: the slots as `u32`, as the lowered program has them.
@@ -364,6 +429,63 @@ impl SlotRates {
                 out.store(level - self.first_level, value);
                 check += value * 0.0;
             }
+        }
+        check == 0.0
+    }
+
+    /// Each rate `r`, in `euler`'s order, into `stages.k[into]`, and its level then moved
+    /// `how` (the caller knows that `in_place` holds); whether every rate is finite.
+    #[inline(always)]
+    pub(super) fn moving(
+        &self,
+        values: &mut [f64],
+        stages: &mut Stages,
+        into: usize,
+        how: Move,
+    ) -> bool {
+        let Stages { start, k } = stages;
+        let (earlier, rest) = k.split_at_mut(into);
+        let mut values = self.reach.check_mut(values);
+        let mut out = self.rates_reach.check_mut(&mut rest[0]);
+        let mut start = self.rates_reach.check_mut(start);
+        let combined = match how {
+            Move::Last(_) => Some([0, 1, 2].map(|s| self.rates_reach.check(&earlier[s]))),
+            Move::First(_) | Move::Stage(_) => None,
+        };
+        let mut check = 0.0;
+        let mut pass = |values: &mut CheckedMut, level: usize, r: f64| {
+            let i = level - self.first_level;
+            // SAFETY: every index is below `self.rates_reach`, which `out`, `start` and the
+            // combined stages were checked against, and every slot below `self.reach`,
+            // which `values` was.
+            unsafe {
+                out.store(i, r);
+                let next = match (how, combined) {
+                    (Move::First(w), _) => {
+                        let level = values.load(level);
+                        start.store(i, level);
+                        level + w * r
+                    }
+                    (Move::Stage(w), _) => start.load(i) + w * r,
+                    (Move::Last([wa, wb, wc, wd]), Some([ka, kb, kc])) => {
+                        let earlier = wa * ka.load(i) + wb * kb.load(i) + wc * kc.load(i);
+                        start.load(i) + (earlier + wd * r)
+                    }
+                    (Move::Last(_), None) => unreachable!("the last pass combines the stages"),
+                };
+                values.store(level, next);
+            }
+            check += r * 0.0;
+        };
+        // SAFETY (both loops): every slot is below `self.reach`, which `values` was checked
+        // against.
+        for rate in &self.scaled {
+            let r = rate.k * unsafe { values.load(rate.x()) };
+            pass(&mut values, rate.level(), r);
+        }
+        for &(level, x, y) in &self.products {
+            let r = unsafe { values.load(x) * values.load(y) };
+            pass(&mut values, level, r);
         }
         check == 0.0
     }

@@ -120,6 +120,37 @@ fn rk_stages_see_their_own_time() {
     assert_eq!(euler, vec![0.0, 0.0, 0.25, 0.75, 1.5]);
 }
 
+/// Rates that RK4 gathers in the passes that move the levels in place: a copy of a level,
+/// an auxiliary with a step at a time between two grid points, a product of two auxiliaries.
+const IN_PLACE: &str = "
+settings stop = 20, dt = 0.05, method = rk4
+init X = 1
+flow X = +dt*V
+init V = 0
+flow V = +dt*A
+aux A = -K*X - C*V + STEP(1, 5.025)
+init W = 0
+flow W = +dt*P*Q
+aux P = SIN(X)
+aux Q = V + 1
+const K = 2
+const C = 0.3
+";
+
+#[test]
+fn rk4_in_place_is_bit_for_bit_the_staged_rk4() {
+    // A level whose rate reads it makes RK4 take its stages one by one and combine the levels
+    // apart; X, V and W do not depend on it.
+    let staged = format!("{IN_PLACE}init Z = 1\nflow Z = -dt*Z/2\n");
+    let (in_place, staged) = (run(IN_PLACE), run(&staged));
+    for name in ["X", "V", "W", "A"] {
+        let (a, b) = (column(&in_place, name), column(&staged, name));
+        assert_eq!(a.len(), 401);
+        let same = a.iter().zip(&b).all(|(a, b)| a.to_bits() == b.to_bits());
+        assert!(same && a.len() == b.len(), "{name}");
+    }
+}
+
 #[test]
 fn initial_values_may_use_other_levels_and_auxiliaries() {
     let text = "
