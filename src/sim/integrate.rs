@@ -42,7 +42,7 @@ impl Simulation<'_> {
         if self.method == Method::Rk4
             && self.program.slot_rates.as_ref().is_some_and(|r| r.in_place)
         {
-            return self.rk4_in_place(levels, n);
+            return self.rk4_in_place(n);
         }
         let dt = self.grid.dt;
         self.rates(0)?;
@@ -224,25 +224,29 @@ impl Simulation<'_> {
     /// (`SlotRates::in_place`): each pass over the rates stores them and sets the levels to
     /// the next stage's, and the last pass combines the four. The values are `stage`'s and
     /// `combine`'s bit for bit; the passes save those loops' second walk over the levels.
-    fn rk4_in_place(&mut self, levels: std::ops::Range<usize>, n: u64) -> Result<(), RunError> {
+    fn rk4_in_place(&mut self, n: u64) -> Result<(), RunError> {
         let dt = self.grid.dt;
         let (half, end) = (self.grid.at(n as f64 + 0.5), self.grid.at(n as f64 + 1.0));
         let sixth = dt / 6.0;
-        self.rk4_pass(0, Move::First(dt / 2.0))?;
-        for (into, (time, w)) in [(1, (half, dt / 2.0)), (2, (half, dt))] {
-            self.set_stage_time(time);
-            self.run_ops(Ops::Stage, Phase::Stage)?;
-            self.rk4_pass(into, Move::Stage(w))?;
-        }
-        self.set_stage_time(end);
-        self.run_ops(Ops::Stage, Phase::Stage)?;
-        self.rk4_pass(3, Move::Last([sixth, 2.0 * sixth, 2.0 * sixth, sixth]))?;
-        self.check_levels(levels, n + 1)
+        self.rk4_pass(0, Move::First(dt / 2.0), n)?;
+        self.rk4_stage(half, 1, Move::Stage(dt / 2.0), n)?;
+        self.rk4_stage(half, 2, Move::Stage(dt), n)?;
+        let weights = [sixth, 2.0 * sixth, 2.0 * sixth, sixth];
+        self.rk4_stage(end, 3, Move::Last(weights), n)
     }
 
-    /// One of `rk4_in_place`'s passes: the rates into `k[into]`, the levels moved `how`.
+    /// A later stage of `rk4_in_place`: the auxiliaries at `time`, then the pass.
     #[inline(always)]
-    fn rk4_pass(&mut self, into: usize, how: Move) -> Result<(), RunError> {
+    fn rk4_stage(&mut self, time: f64, into: usize, how: Move, n: u64) -> Result<(), RunError> {
+        self.set_stage_time(time);
+        self.run_ops(Ops::Stage, Phase::Stage)?;
+        self.rk4_pass(into, how, n)
+    }
+
+    /// One of `rk4_in_place`'s passes of step `n`: the rates into `k[into]`, the levels
+    /// moved `how`.
+    #[inline(always)]
+    fn rk4_pass(&mut self, into: usize, how: Move, n: u64) -> Result<(), RunError> {
         self.evaluations += 1;
         let Some(rates) = &self.program.slot_rates else {
             unreachable!("rk4_in_place runs only with slot rates")
@@ -250,16 +254,22 @@ impl Simulation<'_> {
         if rates.moving(&mut self.values, &mut self.stages, into, how) {
             return Ok(());
         }
-        self.rk4_failed(into)
+        self.rk4_failed(into, n)
     }
 
-    /// The error for `k[into]`, which holds a rate that is not finite: the levels go back to
-    /// the stage's, from which the rates were computed, and the rate is named as `rates` does.
+    /// The error of pass `into` of step `n`. The last pass checks the levels it makes: a
+    /// finite start plus rates that are not all finite is not finite either, so when its
+    /// rates are, a level went out of range. Otherwise `k[into]` holds a rate that is not
+    /// finite: the levels go back to the stage's, from which the rates were computed, and
+    /// the rate is named as `rates` does.
     #[cold]
     #[inline(never)]
-    fn rk4_failed(&mut self, into: usize) -> Result<(), RunError> {
+    fn rk4_failed(&mut self, into: usize, n: u64) -> Result<(), RunError> {
         let first = self.program.first_level;
         let levels = first..first + self.program.level_count;
+        if into == 3 && all_finite(&self.stages.k[3]) {
+            return self.check_levels(levels, n + 1);
+        }
         let dt = self.grid.dt;
         match into {
             0 => self.values[levels].copy_from_slice(&self.stages.start),
@@ -434,7 +444,8 @@ impl SlotRates {
     }
 
     /// Each rate `r`, in `euler`'s order, into `stages.k[into]`, and its level then moved
-    /// `how` (the caller knows that `in_place` holds); whether every rate is finite.
+    /// `how` (the caller knows that `in_place` holds); whether every rate is finite, or for
+    /// the last pass, every level it makes.
     #[inline(always)]
     pub(super) fn moving(
         &self,
@@ -453,6 +464,11 @@ impl SlotRates {
             Move::First(_) | Move::Stage(_) => None,
         };
         let mut check = 0.0;
+        // The last pass checks the levels it makes, which are not finite when a rate is not.
+        let checked = |r: f64, next: f64| match how {
+            Move::Last(_) => next,
+            Move::First(_) | Move::Stage(_) => r,
+        };
         let mut pass = |values: &mut CheckedMut, level: usize, r: f64| {
             let i = level - self.first_level;
             // SAFETY: every index is below `self.rates_reach`, which `out`, `start` and the
@@ -474,8 +490,8 @@ impl SlotRates {
                     (Move::Last(_), None) => unreachable!("the last pass combines the stages"),
                 };
                 values.store(level, next);
+                check += checked(r, next) * 0.0;
             }
-            check += r * 0.0;
         };
         // SAFETY (both loops): every slot is below `self.reach`, which `values` was checked
         // against.
