@@ -750,7 +750,7 @@ trait SumTerm: Copy + 'static {
 
     /// # Safety
     /// `v` was checked against the term's reach.
-    unsafe fn value(self, v: Checked) -> f64;
+    unsafe fn value(&self, v: Checked) -> f64;
 }
 
 impl SumTerm for Scaled {
@@ -759,8 +759,8 @@ impl SumTerm for Scaled {
     }
 
     #[inline(always)]
-    unsafe fn value(self, v: Checked) -> f64 {
-        let Scaled(k, x) = self;
+    unsafe fn value(&self, v: Checked) -> f64 {
+        let Scaled(k, x) = *self;
         // SAFETY: the caller checked `v` against the reach of `x`.
         unsafe { k * v.load(x) }
     }
@@ -772,8 +772,8 @@ impl SumTerm for SignedProduct {
     }
 
     #[inline(always)]
-    unsafe fn value(self, v: Checked) -> f64 {
-        let SignedProduct(sign, x, y) = self;
+    unsafe fn value(&self, v: Checked) -> f64 {
+        let SignedProduct(sign, x, y) = *self;
         // SAFETY: the caller checked `v` against the reach of `x` and `y`.
         unsafe { sign * (v.load(x) * v.load(y)) }
     }
@@ -785,7 +785,7 @@ impl SumTerm for FixedStep {
     }
 
     #[inline(always)]
-    unsafe fn value(self, v: Checked) -> f64 {
+    unsafe fn value(&self, v: Checked) -> f64 {
         // SAFETY: the caller checked `v` against the reach of the edge.
         let edge = unsafe { v.load(EDGE_SLOT as usize) };
         if self.t0 < edge {
@@ -805,7 +805,7 @@ impl<T: SumTerm> SumTerm for Mixed<T> {
     }
 
     #[inline(always)]
-    unsafe fn value(self, v: Checked) -> f64 {
+    unsafe fn value(&self, v: Checked) -> f64 {
         // SAFETY: the caller checked `v` against the reach of the term.
         unsafe {
             match self {
@@ -818,18 +818,36 @@ impl<T: SumTerm> SumTerm for Mixed<T> {
 
 /// `v[scale] * Σ terms`, added left to right from -0 (the identity of `+`, so the first term
 /// keeps its sign even when it is -0). The closure is specialised on the kinds of term the
-/// sum has, so that it asks no term, or each term once, what it is.
+/// sum has, so that it asks no term, or each term once, what it is; the STEPs of constants
+/// that it starts with are one lookup (`StepTable`).
 fn sum(scale: usize, terms: Vec<Term>, one: usize) -> Closure {
-    if let Some(scaled) = every(&terms, Term::scaled) {
-        return sum_of(scale, scaled);
+    let leading = terms
+        .iter()
+        .map_while(|&t| match t {
+            Term::Step(step) => Some(step),
+            Term::Scaled(_) | Term::Product(_) => None,
+        })
+        .take(TABLE_STEPS)
+        .collect::<Vec<_>>();
+    match leading.len() {
+        0 | 1 => sum_from(NegativeZero, scale, &terms, one),
+        n => sum_from(StepTable::new(&leading), scale, &terms[n..], one),
     }
-    if let Some(products) = every(&terms, |t| t.product(one)) {
-        return sum_of(scale, products);
+}
+
+/// `sum` from `start`, its terms of the kinds they are.
+fn sum_from<S: SumTerm>(start: S, scale: usize, terms: &[Term], one: usize) -> Closure {
+    if let Some(scaled) = every(terms, Term::scaled) {
+        return sum_of(start, scale, scaled);
     }
-    if let Some(mixed) = every(&terms, Term::scaled_or_step) {
-        return sum_of(scale, mixed);
+    if let Some(products) = every(terms, |t| t.product(one)) {
+        return sum_of(start, scale, products);
+    }
+    if let Some(mixed) = every(terms, Term::scaled_or_step) {
+        return sum_of(start, scale, mixed);
     }
     sum_of(
+        start,
         scale,
         terms.iter().map(|t| t.product_or_step(one)).collect(),
     )
@@ -840,56 +858,152 @@ fn every<T>(terms: &[Term], as_t: impl Fn(Term) -> Option<T>) -> Option<Vec<T>> 
     terms.iter().map(|&t| as_t(t)).collect()
 }
 
-/// Short sums get a closure per length with the loop unrolled, so there is no loop-exit
-/// branch to predict (measured no slower).
-fn sum_of<T: SumTerm>(scale: usize, terms: Vec<T>) -> Closure {
-    let reach = terms
-        .iter()
-        .map(|term| term.reach())
-        .fold(Reach::of([scale]), Reach::join);
-    fn sized<T: SumTerm, const N: usize>(reach: Reach, scale: usize, terms: &[T]) -> Closure {
-        let terms: [T; N] = std::array::from_fn(|i| terms[i]);
-        // SAFETY: the reach covers `scale` and every term.
-        unsafe {
-            Closure::new(
-                reach,
-                #[inline(always)]
-                move |v| v.load(scale) * add_terms(&terms, v),
-            )
-        }
+/// Where a sum's additions start when it starts with no STEPs: -0, the identity of `+`.
+#[derive(Clone, Copy)]
+struct NegativeZero;
+
+impl SumTerm for NegativeZero {
+    fn reach(self) -> Reach {
+        Reach::default()
     }
-    match terms.len() {
-        2 => sized::<T, 2>(reach, scale, &terms),
-        3 => sized::<T, 3>(reach, scale, &terms),
-        4 => sized::<T, 4>(reach, scale, &terms),
-        5 => sized::<T, 5>(reach, scale, &terms),
-        6 => sized::<T, 6>(reach, scale, &terms),
-        7 => sized::<T, 7>(reach, scale, &terms),
-        8 => sized::<T, 8>(reach, scale, &terms),
-        9 => sized::<T, 9>(reach, scale, &terms),
-        10 => sized::<T, 10>(reach, scale, &terms),
-        11 => sized::<T, 11>(reach, scale, &terms),
-        12 => sized::<T, 12>(reach, scale, &terms),
-        _ => {
-            let terms = terms.into_boxed_slice();
-            // SAFETY: as for the sized sums.
-            unsafe {
-                Closure::new(
-                    reach,
-                    #[inline(always)]
-                    move |v| v.load(scale) * add_terms(&terms, v),
-                )
-            }
+
+    #[inline(always)]
+    unsafe fn value(&self, _: Checked) -> f64 {
+        -0.0
+    }
+}
+
+/// The most STEPs a `StepTable` holds.
+const TABLE_STEPS: usize = 4;
+
+/// The STEPs of constant heights and times that a sum starts with (two to `TABLE_STEPS`) as
+/// one value, added from -0 in their order: it is constant between their times, so it is
+/// looked up by how many of the times the step's edge has passed, in a table of the sums
+/// made term by term. Those that have passed are the first in the order of their times
+/// (ties count together), so each entry is the sum of the steps on at that count.
+#[derive(Clone, Copy)]
+struct StepTable {
+    /// In ascending order, then +inf, which no edge passes.
+    times: [f64; TABLE_STEPS],
+    /// By how many times the edge has passed.
+    sums: [f64; TABLE_STEPS + 1],
+    /// The last time, and the sum once the edge has passed it: where a run spends most of
+    /// its steps once its inputs have changed, looked up first.
+    last: f64,
+    all: f64,
+}
+
+impl StepTable {
+    fn new(steps: &[FixedStep]) -> StepTable {
+        let fits = (2..=TABLE_STEPS).contains(&steps.len());
+        assert!(fits, "a table of 2 to {TABLE_STEPS} steps");
+        let mut order: Vec<usize> = (0..steps.len()).collect();
+        // No time is NaN (`sum_term`), so `total_cmp` orders them as `<` does, save that
+        // -0 comes before 0, which `<` finds equal and so passes together.
+        order.sort_by(|&a, &b| steps[a].t0.total_cmp(&steps[b].t0));
+        let mut times = [f64::INFINITY; TABLE_STEPS];
+        for (time, &i) in times.iter_mut().zip(&order) {
+            *time = steps[i].t0;
+        }
+        let sums = std::array::from_fn(|passed| {
+            let on = &order[..passed.min(steps.len())];
+            let value = |(i, step): (usize, &FixedStep)| match on.contains(&i) {
+                true => step.height,
+                false => step.zero,
+            };
+            steps
+                .iter()
+                .enumerate()
+                .map(value)
+                .fold(-0.0, |total, x| total + x)
+        });
+        StepTable {
+            times,
+            sums,
+            last: times[order.len() - 1],
+            all: sums[order.len()],
         }
     }
 }
 
+impl SumTerm for StepTable {
+    fn reach(self) -> Reach {
+        Reach::of([EDGE_SLOT as usize])
+    }
+
+    #[inline(always)]
+    unsafe fn value(&self, v: Checked) -> f64 {
+        // SAFETY: the caller checked `v` against the reach of the edge.
+        let edge = unsafe { v.load(EDGE_SLOT as usize) };
+        if self.last < edge {
+            return self.all;
+        }
+        // The count stops at the first time not passed, +inf at the latest.
+        let passed = self.times.iter().take_while(|&&t| t < edge).count();
+        self.sums[passed.min(TABLE_STEPS)]
+    }
+}
+
+/// Short sums get a closure per length with the loop unrolled, so there is no loop-exit
+/// branch to predict (measured no slower).
+fn sum_of<S: SumTerm, T: SumTerm>(start: S, scale: usize, terms: Vec<T>) -> Closure {
+    let reach = terms
+        .iter()
+        .map(|term| term.reach())
+        .fold(Reach::of([scale]).join(start.reach()), Reach::join);
+    fn sized<S: SumTerm, T: SumTerm, const N: usize>(
+        start: S,
+        reach: Reach,
+        scale: usize,
+        terms: &[T],
+    ) -> Closure {
+        let terms: [T; N] = std::array::from_fn(|i| terms[i]);
+        // SAFETY: the reach covers `scale`, the start and every term.
+        unsafe {
+            Closure::new(
+                reach,
+                #[inline(always)]
+                move |v| v.load(scale) * add_terms(start.value(v), &terms, v),
+            )
+        }
+    }
+    let sized = match terms.len() {
+        0 => sized::<S, T, 0>,
+        1 => sized::<S, T, 1>,
+        2 => sized::<S, T, 2>,
+        3 => sized::<S, T, 3>,
+        4 => sized::<S, T, 4>,
+        5 => sized::<S, T, 5>,
+        6 => sized::<S, T, 6>,
+        7 => sized::<S, T, 7>,
+        8 => sized::<S, T, 8>,
+        9 => sized::<S, T, 9>,
+        10 => sized::<S, T, 10>,
+        11 => sized::<S, T, 11>,
+        12 => sized::<S, T, 12>,
+        _ => {
+            let terms = terms.into_boxed_slice();
+            // SAFETY: as for the sized sums.
+            return unsafe {
+                Closure::new(
+                    reach,
+                    #[inline(always)]
+                    move |v| v.load(scale) * add_terms(start.value(v), &terms, v),
+                )
+            };
+        }
+    };
+    sized(start, reach, scale, &terms)
+}
+
+/// `start` plus the terms, left to right.
+///
 /// # Safety
 /// `v` was checked against a reach covering every term.
 #[inline(always)]
-unsafe fn add_terms<T: SumTerm>(terms: &[T], v: Checked) -> f64 {
-    let mut total = -0.0;
-    for &term in terms {
+unsafe fn add_terms<T: SumTerm>(start: f64, terms: &[T], v: Checked) -> f64 {
+    let mut total = start;
+    for term in terms {
         // SAFETY: the caller checked `v` against the reach of the terms.
         total += unsafe { term.value(v) };
     }
@@ -1442,8 +1556,9 @@ mod tests {
     /// constant and of other arguments), scales, constant factors on either side, products
     /// of three, a function of a sum, and a STEP whose height is a sum; with each mix of
     /// constant factors, products and STEPs, and a sum of negated STEPs alone (whose zero
-    /// before their time is -0); and products of a slot and a call, on either side, alone
-    /// and as a factor of a sum's term.
+    /// before their time is -0); products of a slot and a call, on either side, alone and
+    /// as a factor of a sum's term; and a sum that starts with more STEPs of constants than
+    /// a `StepTable` holds.
     fn sums() -> (Vec<Node>, Vec<Arg>) {
         let mut n = Vec::new();
         let bc = add(&mut n, Node::Mul(slot(3), slot(4)));
@@ -1486,6 +1601,13 @@ mod tests {
         let k_sine_b = add(&mut n, Node::Mul(k_sine, slot(4)));
         let k_sine_b_e = add(&mut n, Node::Add(k_sine_b, slot(8)));
         let scaled_term = add(&mut n, Node::Sub(k_sine_b_e, slot(5)));
+        let mut five_steps = fixed;
+        for (i, (h, t0)) in [(3, 9), (9, 9), (3, 3), (9, 3)].into_iter().enumerate() {
+            let step = add(&mut n, Node::Step(slot(h), slot(t0)));
+            let node = [Node::Sub(five_steps, step), Node::Add(five_steps, step)][i % 2];
+            five_steps = add(&mut n, node);
+        }
+        let five_steps = add(&mut n, Node::Add(five_steps, slot(2)));
         let roots = vec![
             first,
             scaled,
@@ -1501,6 +1623,7 @@ mod tests {
             k_sine,
             sine_a,
             scaled_term,
+            five_steps,
         ];
         (n, roots)
     }
@@ -1549,6 +1672,65 @@ mod tests {
         let (cond, saturated) = forms[0];
         assert!(limiter(&tree, cond, saturated, slot(5)).is_none());
         assert!(limiter(&tree, cond, other, slot(2)).is_none());
+    }
+
+    #[test]
+    fn a_step_table_is_its_steps_added_in_order_at_every_edge() {
+        // Heights and times with signed zeros, ties, infinities and huge values, whose sums
+        // round, overflow and cancel to NaN; edges at, between and beyond the times.
+        let heights = [0.1, -0.3, 1e308, -1e308, 0.0, -0.0, 2.5, f64::INFINITY];
+        let times = [
+            -0.0,
+            0.0,
+            1.5,
+            -2.25,
+            1.5,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            1e-300,
+        ];
+        let edges = [
+            -0.0,
+            0.0,
+            1.5,
+            1.6,
+            -2.25,
+            -3.0,
+            1e-300,
+            5.0,
+            f64::INFINITY,
+            f64::NAN,
+        ];
+        let mut state = 0x2545_f491_4f6c_dd1d_u64;
+        let mut pick = |n: usize| {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 33) as usize % n
+        };
+        for _ in 0..5_000 {
+            let steps: Vec<FixedStep> = (0..2 + pick(TABLE_STEPS - 1))
+                .map(|_| {
+                    let sign = [1.0, -1.0][pick(2)];
+                    FixedStep::new(sign, heights[pick(heights.len())], times[pick(times.len())])
+                })
+                .collect();
+            let table = StepTable::new(&steps);
+            for edge in edges {
+                let mut values = [0.0; SLOTS];
+                values[EDGE_SLOT as usize] = edge;
+                // SAFETY: the vector holds the edge's slot.
+                let (looked_up, added) = unsafe {
+                    let v = Reach::of([EDGE_SLOT as usize]).check(&values);
+                    let added = steps.iter().fold(-0.0, |total, step| total + step.value(v));
+                    (table.value(v), added)
+                };
+                assert!(
+                    looked_up.to_bits() == added.to_bits() || looked_up.is_nan() && added.is_nan(),
+                    "edge {edge}: {looked_up} vs {added}"
+                );
+            }
+        }
     }
 
     #[test]
