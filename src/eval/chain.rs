@@ -10,10 +10,11 @@ use super::Slot;
 use super::compile::Closure;
 use super::slots::{Reach, Writable};
 
-/// Whether any of the values noted was NaN or infinite: the sum of each value times 0, which
-/// is ±0 for a finite value and NaN for the rest, so the sum is NaN exactly when one was not
-/// finite. Passed from link to link in a floating-point register (no call in between saves
-/// it), it costs a value three instructions where an integer maximum cost five.
+/// Whether any of the values noted was NaN or infinite: the product of 0 and every value,
+/// which stays ±0 while the values are finite and becomes NaN at the first that is not (0
+/// times an infinity is NaN, and NaN times anything is NaN). Passed from link to link in a
+/// floating-point register (no call in between saves it), it costs a value one instruction,
+/// where adding each value times 0 cost three and an integer maximum five.
 ///
 /// Besides the auxiliaries, it notes the terms that sums compute apart (in scratch slots),
 /// each of which makes its sum not finite when it is not; and a PULSE or DERIVN, which may be
@@ -27,11 +28,11 @@ impl Flaws {
 
     #[inline(always)]
     pub fn note(self, value: f64) -> Flaws {
-        Flaws(self.0 + value * 0.0)
+        Flaws(self.0 * value)
     }
 
     pub fn join(self, other: Flaws) -> Flaws {
-        Flaws(self.0 + other.0)
+        Flaws(self.0 * other.0)
     }
 
     pub fn any(self) -> bool {

@@ -1,6 +1,7 @@
 //! The explicit integration methods, Euler, Heun (RK2) and classic RK4, over the level slots.
 
 use super::run::{Ops, Phase, Quantity, RunError, Simulation, all_finite, eval_each};
+use crate::eval::chain::Flaws;
 use crate::eval::slots::{CheckedMut, Reach};
 use crate::eval::{Arg, Lowered, Node, Slot};
 use crate::model::Method;
@@ -418,29 +419,29 @@ impl SlotRates {
         })
     }
 
-    /// The rates, in level order, into `out`; whether all are finite (as in `all_finite`).
+    /// The rates, in level order, into `out`; whether all are finite.
     #[inline(always)]
     pub(super) fn gather(&self, values: &[f64], out: &mut [f64]) -> bool {
         let values = self.reach.check(values);
         let mut out = self.rates_reach.check_mut(out);
-        let mut check = 0.0;
+        let mut flaws = Flaws::NONE;
         // SAFETY (both loops): every slot is below `self.reach`, which `values` was checked
         // against, and every index below `self.rates_reach`, which `out` was.
         for rate in &self.scaled {
             unsafe {
                 let value = rate.k * values.load(rate.x());
                 out.store(rate.level() - self.first_level, value);
-                check += value * 0.0;
+                flaws = flaws.note(value);
             }
         }
         for &(level, x, y) in &self.products {
             unsafe {
                 let value = values.load(x) * values.load(y);
                 out.store(level - self.first_level, value);
-                check += value * 0.0;
+                flaws = flaws.note(value);
             }
         }
-        check == 0.0
+        !flaws.any()
     }
 
     /// Each rate `r`, in `euler`'s order, into `stages.k[into]`, and its level then moved
@@ -463,7 +464,7 @@ impl SlotRates {
             Move::Last(_) => Some([0, 1, 2].map(|s| self.rates_reach.check(&earlier[s]))),
             Move::First(_) | Move::Stage(_) => None,
         };
-        let mut check = 0.0;
+        let mut flaws = Flaws::NONE;
         // The last pass checks the levels it makes, which are not finite when a rate is not.
         let checked = |r: f64, next: f64| match how {
             Move::Last(_) => next,
@@ -490,7 +491,7 @@ impl SlotRates {
                     (Move::Last(_), None) => unreachable!("the last pass combines the stages"),
                 };
                 values.store(level, next);
-                check += checked(r, next) * 0.0;
+                flaws = flaws.note(checked(r, next));
             }
         };
         // SAFETY (both loops): every slot is below `self.reach`, which `values` was checked
@@ -503,31 +504,31 @@ impl SlotRates {
             let r = unsafe { values.load(x) * values.load(y) };
             pass(&mut values, level, r);
         }
-        check == 0.0
+        !flaws.any()
     }
 
     /// `level += dt * rate` for each level, in place (the caller knows that `in_place`
-    /// holds); whether every new level is finite (as in `all_finite`, summed on the way).
+    /// holds); whether every new level is finite.
     #[inline(always)]
     pub(super) fn euler(&self, values: &mut [f64], dt: f64) -> bool {
         let mut values = self.reach.check_mut(values);
-        let mut check = 0.0;
+        let mut flaws = Flaws::NONE;
         // SAFETY (both loops): every slot is below `self.reach`, which `values` was checked
         // against.
         for rate in &self.scaled {
             unsafe {
                 let next = values.load(rate.level()) + dt * (rate.k * values.load(rate.x()));
                 values.store(rate.level(), next);
-                check += next * 0.0;
+                flaws = flaws.note(next);
             }
         }
         for &(level, x, y) in &self.products {
             unsafe {
                 let next = values.load(level) + dt * (values.load(x) * values.load(y));
                 values.store(level, next);
-                check += next * 0.0;
+                flaws = flaws.note(next);
             }
         }
-        check == 0.0
+        !flaws.any()
     }
 }
