@@ -101,6 +101,9 @@ pub struct Chain {
     links: Vec<Link>,
     /// The reach of every target and equation: the vector is checked once for them all.
     reach: Reach,
+    /// How many chains `links` holds, counted once: deriving it at each run cost 6
+    /// instructions (a division by the bound).
+    chains: usize,
     /// The equations the links point into, owned as long as the links are.
     _equations: Vec<Equation>,
 }
@@ -125,6 +128,7 @@ impl Chain {
         Chain {
             links,
             reach,
+            chains: equations.len().div_ceil(LINKS_PER_CHAIN),
             _equations: equations,
         }
     }
@@ -135,11 +139,12 @@ impl Chain {
         let mut values = self.reach.check_mut(values);
         let values = values.writable();
         let mut flaws = Flaws::NONE;
-        for start in (0..self.links.len()).step_by(LINKS_PER_CHAIN + 1) {
-            // SAFETY: `start` begins a chain that ends in a link to `end`, and `values` was
-            // checked against `self.reach`, which covers every equation and target.
+        for chain in 0..self.chains {
+            // SAFETY: chain `chain` begins at this link and ends in a link to `end`, and
+            // `values` was checked against `self.reach`, which covers every equation and
+            // target.
             unsafe {
-                let link = self.links.as_ptr().add(start);
+                let link = self.links.as_ptr().add(chain * (LINKS_PER_CHAIN + 1));
                 flaws = ((*link).step)(link, values, flaws);
             }
         }

@@ -327,7 +327,9 @@ impl<'p> Simulation<'p> {
         sink.begin(&self.columns)?;
         let grid = self.grid;
         let mut rows = grid.saved_rows();
-        for n in 0..=grid.steps {
+        // A half-open range: the inclusive one keeps a flag that cost 6 instructions a step
+        // (the step count stays below `MAX_STEPS`, so the end cannot overflow).
+        for n in 0..grid.steps + 1 {
             let saved = rows.next_is_saved(n);
             self.start_step(n, saved)?;
             if saved {
