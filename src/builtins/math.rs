@@ -175,8 +175,10 @@ pub const PULSE_MEMORY: usize = 4;
 /// it. The memory starts as zeros, which hold no step but one of no width. It returns what
 /// `pulse` does, bit for bit; so does any memory it left, whatever run it came from, since a
 /// span is the train's alone (its events do not depend on the run's steps).
-// Inlined into the step loop, with the finding of spans kept out of line: calling out for
-// the count made a train that counts at every step cost 11 instructions a step more.
+// The test of the span inlined into the step loop, the rest out of line: inlined whole, its
+// calls gave the closure a frame at every step, which cost a step in a span 11 instructions
+// (the paper's model); the call costs a train that counts at every step (events fewer than
+// `QUIET_STEPS` apart) 7.
 #[inline(always)]
 pub fn pulse_train(
     volume: impl FnOnce() -> f64,
@@ -186,12 +188,28 @@ pub fn pulse_train(
     dt: f64,
     quiet: &[Cell<f64>; PULSE_MEMORY],
 ) -> f64 {
-    let Window { from: lo, to: hi } = window;
     let [quiet_first, quiet_interval, from, to] = quiet.each_ref().map(Cell::get);
     let same_train = first == quiet_first && interval == quiet_interval;
-    if same_train && from <= lo && hi <= to {
+    if same_train && from <= window.from && window.to <= to {
         return 0.0;
     }
+    pulse_counted(volume, first, interval, window, dt, quiet)
+}
+
+/// `pulse_train` at a step outside the span it remembers: the count, and the span to
+/// remember next.
+#[inline(never)]
+fn pulse_counted(
+    volume: impl FnOnce() -> f64,
+    first: f64,
+    interval: f64,
+    window: Window,
+    dt: f64,
+    quiet: &[Cell<f64>; PULSE_MEMORY],
+) -> f64 {
+    let Window { to: hi, .. } = window;
+    let [quiet_first, quiet_interval, from, to] = quiet.each_ref().map(Cell::get);
+    let same_train = first == quiet_first && interval == quiet_interval;
     let steady = same_train && (!from.is_nan() || to >= STEADY_STEPS);
     let span = if steady && interval >= QUIET_STEPS * dt {
         quiet_span(first, interval, hi)

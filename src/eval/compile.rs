@@ -380,8 +380,11 @@ impl Pair for Train {
                         from: v.load(WINDOW_START_SLOT as usize),
                         to: v.load(EDGE_SLOT as usize),
                     };
+                    // `v` moved in, not borrowed: a borrow of it would take its address, and
+                    // a link whose frame is referred to cannot end in a jump to the next.
+                    let volume = &volume;
                     builtins::pulse_train(
-                        || volume.eval_checked(v),
+                        move || volume.eval_checked(v),
                         first.get(v),
                         interval.get(v),
                         window,
