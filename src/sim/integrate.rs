@@ -461,7 +461,12 @@ impl SlotRates {
         let mut out = self.rates_reach.check_mut(&mut rest[0]);
         let mut start = self.rates_reach.check_mut(start);
         let combined = match how {
-            Move::Last(_) => Some([0, 1, 2].map(|s| self.rates_reach.check(&earlier[s]))),
+            Move::Last(_) => {
+                let [k0, k1, k2, ..] = earlier else {
+                    unreachable!("the last pass follows three stages")
+                };
+                Some([k0, k1, k2].map(|k| self.rates_reach.check(k)))
+            }
             Move::First(_) | Move::Stage(_) => None,
         };
         let mut flaws = Flaws::NONE;
