@@ -51,32 +51,19 @@ impl Closure {
             unsafe { (*data.cast::<F>())(v) }
         }
         /// # Safety
-        /// `link` is a link to an `F` with a target below the vector's reach, followed by
-        /// the rest of its chain.
-        unsafe fn step_as<F: Fn(Checked) -> f64>(
+        /// `link` is a link to an `F` with a target (and if `SCALED`, a scale) below the
+        /// vector's reach, followed by the rest of its chain.
+        unsafe fn step_as<F: Fn(Checked) -> f64, const SCALED: bool>(
             link: *const Link,
             v: Writable,
             flaws: Flaws,
         ) -> Flaws {
             // SAFETY: as the caller says; the value is stored after the closure's loads.
             unsafe {
-                let value = (*(*link).data.cast::<F>())(v.checked());
-                v.store((*link).target as usize, value);
-                let next = link.add(1);
-                ((*next).step)(next, v, flaws.note(value))
-            }
-        }
-        /// # Safety
-        /// As for `step_as`, the link's scale below the vector's reach too.
-        unsafe fn step_scaled_as<F: Fn(Checked) -> f64>(
-            link: *const Link,
-            v: Writable,
-            flaws: Flaws,
-        ) -> Flaws {
-            // SAFETY: as the caller says.
-            unsafe {
-                let scale = v.checked().load((*link).scale as usize);
-                let value = scale * (*(*link).data.cast::<F>())(v.checked());
+                let mut value = (*(*link).data.cast::<F>())(v.checked());
+                if SCALED {
+                    value *= v.checked().load((*link).scale as usize);
+                }
                 v.store((*link).target as usize, value);
                 let next = link.add(1);
                 ((*next).step)(next, v, flaws.note(value))
@@ -91,8 +78,8 @@ impl Closure {
         Closure {
             reach,
             call: call_as::<F>,
-            step: step_as::<F>,
-            step_scaled: step_scaled_as::<F>,
+            step: step_as::<F, false>,
+            step_scaled: step_as::<F, true>,
             data: Box::into_raw(Box::new(f)).cast(),
             drop: drop_as::<F>,
         }
@@ -380,8 +367,8 @@ impl Pair for Train {
                         from: v.load(WINDOW_START_SLOT as usize),
                         to: v.load(EDGE_SLOT as usize),
                     };
-                    // `v` moved in, not borrowed: a borrow of it would take its address, and
-                    // a link whose frame is referred to cannot end in a jump to the next.
+                    // `v` moved in, not borrowed: a borrow would take its address, and a
+                    // link whose frame is referred to cannot end in a jump to the next.
                     let volume = &volume;
                     builtins::pulse_train(
                         move || volume.eval_checked(v),
@@ -782,16 +769,30 @@ impl SumTerm for SignedProduct {
     }
 }
 
+/// The reach of a term that reads the step's edge alone.
+fn edge_reach() -> Reach {
+    Reach::of([EDGE_SLOT as usize])
+}
+
+/// The step's edge.
+///
+/// # Safety
+/// `v` was checked against a reach covering `edge_reach()`.
+#[inline(always)]
+unsafe fn edge(v: Checked) -> f64 {
+    // SAFETY: as the caller says.
+    unsafe { v.load(EDGE_SLOT as usize) }
+}
+
 impl SumTerm for FixedStep {
     fn reach(self) -> Reach {
-        Reach::of([EDGE_SLOT as usize])
+        edge_reach()
     }
 
     #[inline(always)]
     unsafe fn value(&self, v: Checked) -> f64 {
         // SAFETY: the caller checked `v` against the reach of the edge.
-        let edge = unsafe { v.load(EDGE_SLOT as usize) };
-        if self.t0 < edge {
+        if self.t0 < unsafe { edge(v) } {
             self.height
         } else {
             self.zero
@@ -931,13 +932,13 @@ impl StepTable {
 
 impl SumTerm for StepTable {
     fn reach(self) -> Reach {
-        Reach::of([EDGE_SLOT as usize])
+        edge_reach()
     }
 
     #[inline(always)]
     unsafe fn value(&self, v: Checked) -> f64 {
         // SAFETY: the caller checked `v` against the reach of the edge.
-        let edge = unsafe { v.load(EDGE_SLOT as usize) };
+        let edge = unsafe { edge(v) };
         if self.last < edge {
             return self.all;
         }
@@ -1270,15 +1271,17 @@ fn if_closure(tree: &Tree, cond: Arg, a: Code, b: Code) -> Closure {
                     reach,
                     #[inline(always)]
                     move |v| {
+                        // The branches take `v` moved in: a borrow would take its address,
+                        // and a link whose frame is referred to cannot end in a jump.
+                        let (a, b) = (&a, &b);
                         let (x, y) = (x.get(v), y.get(v));
-                        if test(x, y) {
-                            a.eval_checked(v)
-                        } else if x.is_nan() || y.is_nan() {
-                            // Every test here is false on NaN (`<>` is asked as `=`).
-                            f64::NAN
-                        } else {
-                            b.eval_checked(v)
-                        }
+                        branch(
+                            x,
+                            y,
+                            &test,
+                            move || a.eval_checked(v),
+                            move || b.eval_checked(v),
+                        )
                     },
                 )
             }
@@ -1327,6 +1330,26 @@ fn if_closure(tree: &Tree, cond: Arg, a: Code, b: Code) -> Closure {
     }
 }
 
+/// The value of an IF whose condition compares `x` with `y`: `a` where `test` holds, else
+/// NaN where an operand is NaN (every test here is false on NaN; `<>` is asked as `=`),
+/// else `b`, each branch computed only if it is taken.
+#[inline(always)]
+fn branch(
+    x: f64,
+    y: f64,
+    test: impl Fn(f64, f64) -> bool,
+    a: impl FnOnce() -> f64,
+    b: impl FnOnce() -> f64,
+) -> f64 {
+    if test(x, y) {
+        a()
+    } else if x.is_nan() || y.is_nan() {
+        f64::NAN
+    } else {
+        b()
+    }
+}
+
 /// `IF(x ? y, a, b)` over four slots, the switch that inputs are written with
 /// (`IF(TIME >= 80, 1, 0)`): the branches are loads, with nothing to ask of their form.
 fn switch(
@@ -1341,14 +1364,7 @@ fn switch(
             #[inline(always)]
             move |v| {
                 let (x, y) = (v.load(x), v.load(y));
-                if test(x, y) {
-                    v.load(a)
-                } else if x.is_nan() || y.is_nan() {
-                    // As in `if_closure`: every test here is false on NaN.
-                    f64::NAN
-                } else {
-                    v.load(b)
-                }
+                branch(x, y, &test, move || v.load(a), move || v.load(b))
             },
         )
     }
