@@ -4,7 +4,8 @@
 //! loads of the closure, the call, the note of the value's flaws, the store and the loop's
 //! count (docs/performance.md, the sixteenth stop). Each closure of a chain does the store
 //! and the note itself and then calls the next link's function as its last act, which LLVM
-//! compiles to a jump: a link costs 9 instructions besides its closure.
+//! compiles to a jump: a link costs 7 instructions besides its closure (9 before the flaws
+//! became a product, `Flaws`).
 
 use super::Slot;
 use super::compile::Closure;

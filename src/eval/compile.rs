@@ -28,8 +28,8 @@ pub struct Closure {
     /// The same function as a link of a chain (`eval::chain`): the store of its value and
     /// the jump to the next link follow it.
     step: Step,
-    /// As `step`, the value multiplied by the slot the link names first: `k*f` as one link,
-    /// where a closure for the product would call `f` from a frame of its own.
+    /// As `step`, the value multiplied by the slot the link names as its scale: `k*f` as one
+    /// link, where a closure for the product would call `f` from a frame of its own.
     step_scaled: Step,
     /// The closure, boxed and owned by this value (`drop` frees it).
     data: *mut (),
@@ -180,11 +180,6 @@ impl Code {
     unsafe fn eval_checked(&self, v: Checked) -> f64 {
         // SAFETY: every slot loaded is below `self.reach()`.
         unsafe {
-            // The slot first, on a branch of its own, as in `eval`: a branch of an IF is most
-            // often a slot, which the `match` reached through a jump table.
-            if let Code::Slot(s) = *self {
-                return v.load(s);
-            }
             match *self {
                 Code::Slot(s) => v.load(s),
                 Code::Product(x, y) => v.load(x) * v.load(y),
@@ -1525,6 +1520,12 @@ mod tests {
         Arg::slot(s as u32)
     }
 
+    /// How many random rounds a test runs: a hundredth under Miri, which checks the unsafe
+    /// loads and links at some thousand times their speed.
+    fn rounds(n: usize) -> usize {
+        if cfg!(miri) { n / 100 } else { n }
+    }
+
     /// Adds `node` to the arena and returns it as an operand.
     fn add(nodes: &mut Vec<Node>, node: Node) -> Arg {
         nodes.push(node);
@@ -1727,7 +1728,7 @@ mod tests {
                 .wrapping_add(1442695040888963407);
             (state >> 33) as usize % n
         };
-        for _ in 0..5_000 {
+        for _ in 0..rounds(5_000) {
             let steps: Vec<FixedStep> = (0..2 + pick(TABLE_STEPS - 1))
                 .map(|_| {
                     let sign = [1.0, -1.0][pick(2)];
@@ -1792,7 +1793,7 @@ mod tests {
     fn sums_are_bit_for_bit_the_nested_closures() {
         let (nodes, roots) = sums();
         let mut state = 0x9e37_79b9_7f4a_7c15_u64;
-        for _ in 0..20_000 {
+        for _ in 0..rounds(20_000) {
             let mut values = [0.0; SLOTS];
             for v in values.iter_mut() {
                 state = state
