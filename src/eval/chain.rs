@@ -57,9 +57,9 @@ pub struct Link {
 /// An auxiliary as a chain computes it: `closure` into `target`, times the slot `scale`
 /// where there is one (`k*f` as one link, `Closure::link`).
 pub struct Equation {
-    pub target: usize,
-    pub closure: Closure,
-    pub scale: Option<usize>,
+    pub(super) target: usize,
+    pub(super) closure: Closure,
+    pub(super) scale: Option<usize>,
 }
 
 impl Equation {
@@ -77,7 +77,8 @@ impl Equation {
     }
 
     /// The equation's value on `values`, as its link computes it.
-    pub fn eval(&self, values: &[f64]) -> f64 {
+    #[cfg(test)]
+    pub(super) fn eval(&self, values: &[f64]) -> f64 {
         let value = self.closure.call(values);
         match self.scale {
             Some(scale) => values[scale] * value,
