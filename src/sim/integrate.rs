@@ -229,9 +229,10 @@ impl Simulation<'_> {
         let dt = self.grid.dt;
         let (half, end) = (self.grid.at(n as f64 + 0.5), self.grid.at(n as f64 + 1.0));
         let sixth = dt / 6.0;
-        self.rk4_pass(0, Move::First(dt / 2.0), n)?;
-        self.rk4_stage(half, 1, Move::Stage(dt / 2.0), n)?;
-        self.rk4_stage(half, 2, Move::Stage(dt), n)?;
+        let [w1, w2, w3] = RK4_STAGES.map(|fraction| fraction * dt);
+        self.rk4_pass(0, Move::First(w1), n)?;
+        self.rk4_stage(half, 1, Move::Stage(w2), n)?;
+        self.rk4_stage(half, 2, Move::Stage(w3), n)?;
         let weights = [sixth, 2.0 * sixth, 2.0 * sixth, sixth];
         self.rk4_stage(end, 3, Move::Last(weights), n)
     }
@@ -271,11 +272,9 @@ impl Simulation<'_> {
         if into == 3 && all_finite(&self.stages.k[3]) {
             return self.check_levels(levels, n + 1);
         }
-        let dt = self.grid.dt;
-        match into {
-            0 => self.values[levels].copy_from_slice(&self.stages.start),
-            1 | 2 => self.combine(&[(into - 1, dt / 2.0)], levels),
-            _ => self.combine(&[(into - 1, dt)], levels),
+        match into.checked_sub(1) {
+            None => self.values[levels].copy_from_slice(&self.stages.start),
+            Some(last) => self.combine(&[(last, RK4_STAGES[last] * self.grid.dt)], levels),
         }
         self.name_failed_rate(into)
     }
@@ -330,6 +329,11 @@ pub(super) struct SlotRates {
     /// By level: whether its rate copies a level.
     pub(super) copies_level: Vec<bool>,
 }
+
+/// Where RK4's passes move the levels, as fractions of dt along the rates just gathered: the
+/// second and third stages at half a step, the fourth at a whole one (exact multiples, so
+/// each is the `dt / 2` and `dt` of the staged RK4).
+const RK4_STAGES: [f64; 3] = [0.5, 0.5, 1.0];
 
 /// How a pass of `rk4_in_place` moves a level, from its rate `r` and the step's `start`.
 #[derive(Clone, Copy)]
